@@ -1,0 +1,159 @@
+"""The one protocol every method implements, and the registry that names them.
+
+Every method (EANT2, NEAT, the Image Jacobian, no movement) is an ``Algorithm``:
+
+- ``init(task, rng) -> state``: explicit, picklable state; the state is also the checkpoint;
+- ``step(state) -> (state, metrics)``: one generation; ``metrics`` is a flat ``dict[str, float]``
+  using the names in ``METRIC_NAMES`` (more are allowed);
+- ``best(state) -> controller``: a callable mapping task inputs ``(N, n_inputs)`` to moves
+  ``(N, n_outputs)``.
+
+An algorithm is built from a frozen *params* dataclass (every field typed, with the paper's value
+as default, checked in ``__post_init__``). The registry maps a name to the algorithm's class and
+its params type, so the pipeline can derive config schemas from it, and refuses duplicate names.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Iterator, Mapping
+from typing import Any, Generic, Protocol, TypeVar, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+Controller = Callable[[FloatArray], FloatArray]
+Metrics = dict[str, float]
+
+#: Per-generation metric names shared by every method (DESIGN.md, "Tracking").
+#: ``wall_time_s`` is added by the pipeline, not by the algorithms.
+METRIC_NAMES: tuple[str, ...] = (
+    "best_fitness",
+    "mean_fitness",
+    "best_size",
+    "best_hidden",
+    "test_fitness",
+    "evaluations",
+)
+
+
+@runtime_checkable
+class Task(Protocol):
+    """A batch-evaluated control task (the visual-servoing benchmark is the one we ship).
+
+    ``inputs``/``test_inputs``: ``(n_tasks, n_inputs)``; ``fitness``/``test_fitness`` take moves
+    ``(..., n_tasks, n_outputs)`` and return ``(...)``: higher is better, 0 is perfect, always
+    finite.
+    """
+
+    n_inputs: int
+    n_outputs: int
+
+    @property
+    def inputs(self) -> FloatArray: ...
+
+    @property
+    def test_inputs(self) -> FloatArray: ...
+
+    def fitness(self, moves: FloatArray) -> FloatArray: ...
+
+    def test_fitness(self, moves: FloatArray) -> FloatArray: ...
+
+
+S = TypeVar("S")
+
+
+class Algorithm(Protocol[S]):
+    """One method, one generation at a time (see the module docstring)."""
+
+    def init(self, task: Task, rng: np.random.Generator) -> S: ...
+
+    def step(self, state: S) -> tuple[S, Metrics]: ...
+
+    def best(self, state: S) -> Controller: ...
+
+
+P = TypeVar("P")
+
+
+@dataclasses.dataclass(frozen=True)
+class Entry(Generic[P]):
+    """A registered method: its name, its params dataclass and the factory taking the params."""
+
+    name: str
+    params: type[P]
+    factory: Callable[[P], Algorithm[Any]]
+
+    def build(self, **values: Any) -> Algorithm[Any]:
+        """Build the algorithm from keyword values of its params (unknown keys are an error)."""
+        known = {f.name for f in dataclasses.fields(self.params)}  # type: ignore[arg-type]
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(
+                f"algorithm {self.name!r}: unknown parameter(s) {', '.join(unknown)}; "
+                f"allowed: {', '.join(sorted(known))}"
+            )
+        return self.factory(self.params(**values))
+
+
+class Registry:
+    """Name -> ``Entry``. Refuses duplicate names; lookups of unknown names list what exists."""
+
+    def __init__(self) -> None:
+        self._entries: dict[str, Entry[Any]] = {}
+
+    def register(
+        self, name: str, params: type[P]
+    ) -> Callable[[Callable[[P], Algorithm[Any]]], Callable[[P], Algorithm[Any]]]:
+        """Decorator: ``@ALGORITHMS.register("eant2", EANT2Params)`` on a class or factory."""
+        if not dataclasses.is_dataclass(params):
+            raise TypeError(f"params of {name!r} must be a dataclass, got {params!r}")
+
+        def decorate(factory: Callable[[P], Algorithm[Any]]) -> Callable[[P], Algorithm[Any]]:
+            if name in self._entries:
+                raise ValueError(f"algorithm {name!r} is already registered")
+            self._entries[name] = Entry(name, params, factory)
+            return factory
+
+        return decorate
+
+    def __getitem__(self, name: str) -> Entry[Any]:
+        try:
+            return self._entries[name]
+        except KeyError:
+            raise KeyError(
+                f"unknown algorithm {name!r}; registered: {', '.join(sorted(self._entries))}"
+            ) from None
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._entries
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(sorted(self._entries))
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def items(self) -> Mapping[str, Entry[Any]]:
+        return dict(sorted(self._entries.items()))
+
+
+#: The project's registry. ``eant2`` registers itself on import of ``eant2.algorithm``;
+#: the baselines register on import of ``baselines`` (see ``load_all``).
+ALGORITHMS = Registry()
+
+
+def load_all() -> Registry:
+    """Import every module that registers a method and return the populated registry.
+
+    Modules that do not exist yet (a partial checkout) are skipped; import errors inside an
+    existing module propagate.
+    """
+    import importlib
+    import importlib.util
+
+    for module in ("eant2.algorithm", "baselines.jacobian", "baselines.neat"):
+        if importlib.util.find_spec(module) is not None:
+            importlib.import_module(module)
+    return ALGORITHMS

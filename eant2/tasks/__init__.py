@@ -1,0 +1,1 @@
+"""Benchmarks: batch-evaluated control tasks implementing ``eant2.protocol.Task``."""

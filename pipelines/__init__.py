@@ -1,0 +1,1 @@
+"""Thin entry points: run (one run -> MLflow), report (MLflow -> PDF), bench (speed figures)."""

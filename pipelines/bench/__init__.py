@@ -1,0 +1,7 @@
+"""Speed benchmarks, one module a section; ``python -m pipelines.bench`` runs them all.
+
+A section is a module ``pipelines.bench.<name>`` with ``run(quick: bool) -> dict`` returning
+JSON-serialisable figures. Ratios are measured side by side in one process and one run.
+"""
+
+SECTIONS: tuple[str, ...] = ("network", "eant2", "neat", "tracking")

@@ -1,0 +1,51 @@
+"""The registry refuses duplicates, names what exists, and rejects unknown parameters."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import pytest
+
+from eant2.protocol import Registry
+
+
+@dataclasses.dataclass(frozen=True)
+class _Params:
+    scale: float = 1.0
+
+
+class _Constant:
+    def __init__(self, params: _Params) -> None:
+        self.params = params
+
+    def init(self, task: Any, rng: np.random.Generator) -> int:
+        return 0
+
+    def step(self, state: int) -> tuple[int, dict[str, float]]:
+        return state + 1, {"best_fitness": -self.params.scale}
+
+    def best(self, state: int) -> Any:
+        return lambda x: np.zeros((len(x), 3))
+
+
+def test_registry_builds_with_params_and_refuses_duplicates() -> None:
+    registry = Registry()
+    registry.register("constant", _Params)(_Constant)
+    algo = registry["constant"].build(scale=2.0)
+    state, metrics = algo.step(algo.init(None, np.random.default_rng(0)))
+    assert state == 1 and metrics == {"best_fitness": -2.0}
+    with pytest.raises(ValueError, match="already registered"):
+        registry.register("constant", _Params)(_Constant)
+
+
+def test_registry_errors_name_the_problem() -> None:
+    registry = Registry()
+    registry.register("constant", _Params)(_Constant)
+    with pytest.raises(KeyError, match="unknown algorithm 'nope'; registered: constant"):
+        registry["nope"]
+    with pytest.raises(ValueError, match=r"unknown parameter.*bogus.*allowed: scale"):
+        registry["constant"].build(bogus=1)
+    with pytest.raises(TypeError, match="must be a dataclass"):
+        registry.register("other", int)
