@@ -1,0 +1,170 @@
+"""Structural exploitation: CMA-ES optimisation of one structure's weights (paper, section 2.2).
+
+The only module that imports pycma (``cma``). EANT2 keeps a structure fixed and optimises its
+weights with CMA-ES (Hansen & Ostermeier) started at the parent's weights; this module wraps
+pycma's ask/tell loop so that it
+
+- maximises the fitness (pycma minimises: it is told the negated fitness);
+- stops when the largest coordinate-wise standard deviation ``es.stds.max()`` falls below
+  ``std_tol`` (paper 4.2: 0.00005), after ``max_iterations`` iterations (paper: 500), or when
+  one of pycma's own termination criteria fires;
+- never touches numpy's global random state: ``seed=np.nan`` tells pycma not to seed, and
+  ``randn`` draws from our ``Generator``; mirrored sampling (``CMA_mirrors``) is off because
+  pycma's stochastic rounding of the number of mirrors calls ``np.random.rand``;
+- writes no files and prints nothing (``verb_log=0``, ``verb_disp=0``, ``verbose=-9``,
+  ``signals_filename=''`` - pycma treats ``None`` as "use the default file name");
+- handles a single weight: pycma refuses one-dimensional problems, so a dummy coordinate that
+  the fitness ignores is appended; population size and the stopping test use the real
+  coordinate only;
+- treats non-finite fitness values as worse than every finite one (they never become the
+  result and never reach pycma as NaN).
+
+The start vector is evaluated too and is the result if CMA-ES finds nothing better, so an
+optimisation never returns weights worse than where it started.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+import cma
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+#: ``f(W)``: weight candidates ``W (lam, n)`` -> fitness ``(lam,)``, higher is better.
+BatchFitness = Callable[[FloatArray], FloatArray]
+
+
+@dataclasses.dataclass(frozen=True)
+class CMAESSettings:
+    """How one CMA-ES run is configured (defaults: paper, section 4.2).
+
+    ``popsize`` None means pycma's default ``4 + int(3 ln n)``; ``sigma0`` is the initial step
+    size (the paper does not give it).
+    """
+
+    sigma0: float = 0.5
+    std_tol: float = 5e-5
+    max_iterations: int = 500
+    popsize: int | None = None
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.sigma0) and self.sigma0 > 0):
+            raise ValueError(f"sigma0 must be a finite number > 0, got {self.sigma0!r}")
+        if not (math.isfinite(self.std_tol) and self.std_tol >= 0):
+            raise ValueError(f"std_tol must be a finite number >= 0, got {self.std_tol!r}")
+        if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int):
+            raise ValueError(f"max_iterations must be an int >= 1, got {self.max_iterations!r}")
+        if self.max_iterations < 1:
+            raise ValueError(f"max_iterations must be an int >= 1, got {self.max_iterations!r}")
+        if self.popsize is not None and (
+            isinstance(self.popsize, bool) or not isinstance(self.popsize, int) or self.popsize < 2
+        ):
+            raise ValueError(f"popsize must be None or an int >= 2, got {self.popsize!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class CMAESResult:
+    """The outcome of one run: best weights ``(n,)`` and their fitness, effort, why it stopped."""
+
+    weights: FloatArray
+    fitness: float
+    iterations: int
+    evaluations: int
+    stop_reason: str
+
+    def __post_init__(self) -> None:
+        self.weights.setflags(write=False)
+
+
+def default_popsize(n: int) -> int:
+    """pycma's default population size ``4 + int(3 ln n)`` (17 at n = 83)."""
+    return 4 + int(3 * math.log(n))
+
+
+def _ranked_losses(fitness: FloatArray) -> FloatArray:
+    """Losses for pycma (negated fitness); non-finite fitness -> worse than every finite one."""
+    loss = -np.asarray(fitness, dtype=np.float64)
+    bad = ~np.isfinite(loss)
+    if bad.any():
+        finite = loss[~bad]
+        worst = float(finite.max()) if finite.size else 0.0
+        loss = np.where(bad, worst + abs(worst) + 1.0, loss)
+    return loss
+
+
+def maximise(
+    fitness: BatchFitness,
+    x0: FloatArray,
+    rng: np.random.Generator,
+    settings: CMAESSettings = CMAESSettings(),  # frozen: a safe default
+) -> CMAESResult:
+    """Maximise ``fitness`` over weight vectors with CMA-ES started at ``x0`` ``(n,)``.
+
+    ``fitness`` receives every population at once, ``W (lam, n)``, and returns ``(lam,)``.
+    All randomness comes from ``rng``: the same generator state gives the same result.
+    """
+    start = np.array(x0, dtype=np.float64).reshape(-1)
+    n = start.size
+    if n == 0:
+        raise ValueError("CMA-ES needs at least one weight, got an empty start vector")
+    if not np.all(np.isfinite(start)):
+        raise ValueError(f"start vector must be finite, got {start!r}")
+    popsize = settings.popsize if settings.popsize is not None else default_popsize(n)
+    padded = n == 1  # pycma refuses 1-D problems: add a dummy coordinate the fitness ignores
+
+    def evaluate(W: FloatArray) -> FloatArray:
+        values = np.asarray(fitness(W), dtype=np.float64).reshape(-1)
+        if values.shape != (len(W),):
+            raise ValueError(f"fitness returned shape {values.shape}, expected ({len(W)},)")
+        return values
+
+    best_w = start
+    best_f = float(evaluate(start[None, :])[0])
+    if not math.isfinite(best_f):
+        best_f = -math.inf
+    evaluations = 1
+
+    es = cma.CMAEvolutionStrategy(
+        np.append(start, 0.0) if padded else start,
+        settings.sigma0,
+        {
+            "popsize": popsize,
+            "seed": np.nan,  # pycma must not seed (or use) numpy's global generator
+            "randn": lambda *shape: rng.standard_normal(shape),
+            "CMA_mirrors": 0,  # mirrors' stochastic rounding calls np.random.rand
+            "maxiter": settings.max_iterations,
+            "verbose": -9,
+            "verb_log": 0,
+            "verb_disp": 0,
+            "verb_time": False,
+            "signals_filename": "",  # None would make pycma fall back to "cma_signals.in"
+        },
+    )
+    iterations = 0
+    stop_reason = ""
+    while True:
+        if iterations >= settings.max_iterations:
+            stop_reason = "max_iterations"
+            break
+        stops = es.stop()
+        if stops:
+            stop_reason = ",".join(sorted(stops))
+            break
+        candidates = np.asarray(es.ask(), dtype=np.float64)  # (lam, n or n + 1)
+        W = candidates[:, :n]
+        values = evaluate(W)
+        evaluations += len(W)
+        es.tell(list(candidates), list(_ranked_losses(values)))
+        iterations += 1
+        finite = np.where(np.isfinite(values), values, -np.inf)
+        i = int(np.argmax(finite))
+        if finite[i] > best_f:
+            best_f, best_w = float(finite[i]), W[i].copy()
+        if float(np.max(es.stds[:n])) < settings.std_tol:
+            stop_reason = "std_tol"
+            break
+    return CMAESResult(best_w, best_f, iterations, evaluations, stop_reason)
