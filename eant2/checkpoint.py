@@ -1,0 +1,242 @@
+"""Checkpoints: an algorithm's state saved atomically and loaded only after it is verified.
+
+Used by the pipeline for every method (DESIGN.md, "One protocol": the state returned by
+``init``/``step`` is the checkpoint; issue 8, "Corrupt input"). A checkpoint file is
+
+1. the magic line ``EANT2-CHECKPOINT`` (newline-terminated);
+2. one line of JSON, the header: ``format`` (version), ``algorithm`` (registry name),
+   ``fingerprint`` (of the run's configuration, chosen by the caller, see ``fingerprint``),
+   ``payload_bytes``, ``payload_sha256`` and ``meta`` (the caller's JSON-serialisable mapping);
+3. the payload: the state, pickled (protocol 5).
+
+``save_checkpoint`` writes a temporary file in the target's directory, fsyncs it and renames
+it over the target (``os.replace``), so a reader sees the old file or the new one, never half
+of one. ``load_checkpoint`` checks magic, version, algorithm, fingerprint, length and checksum
+*before* unpickling, and unpickles with a restricted ``Unpickler`` (the Python documentation's
+"Restricting Globals" recipe): the file can name only classes of our packages and of
+neat-python, neat-python's pure math functions (its config holds them), a fixed list of numpy
+reconstructors and a few builtin types, so loading runs no function the file chooses (no
+``os.system``, no ``eval``, no loader of other files). Naming a class can still run that
+class's constructor with arguments from the file: the checksum protects against accidents,
+not attackers, so load checkpoints of your own runs. Every problem is a ``CheckpointError``
+(a ``ValueError``) whose one-line message names the file and the problem.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import inspect
+import io
+import json
+import os
+import pickle
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+MAGIC = b"EANT2-CHECKPOINT\n"
+FORMAT_VERSION = 1
+_MAX_HEADER_BYTES = 1 << 20
+
+#: Packages whose *classes* a checkpoint may name (resolved objects must be types).
+_CLASS_PACKAGES = frozenset({"eant2", "baselines", "neat"})
+#: neat-python keeps pure math functions in its config (activations, aggregations, the
+#: fitness criterion); these modules' module-level functions may be named.
+_NEAT_FUNCTION_MODULES = frozenset({"neat.activations", "neat.aggregations", "neat.math_util"})
+#: Exactly the globals pickle needs for numpy arrays, scalars, dtypes and generators.
+_ALLOWED_GLOBALS = frozenset(
+    {
+        ("numpy", "dtype"),
+        ("numpy", "ndarray"),
+        *(
+            (m, n)
+            for m in ("numpy._core.multiarray", "numpy.core.multiarray")
+            for n in ("_reconstruct", "scalar")
+        ),
+        ("numpy._core.numeric", "_frombuffer"),
+        ("numpy.core.numeric", "_frombuffer"),
+        ("numpy.random._pickle", "__bit_generator_ctor"),
+        ("numpy.random._pickle", "__generator_ctor"),
+        ("numpy.random._pickle", "__randomstate_ctor"),
+        ("numpy.random.bit_generator", "SeedSequence"),
+        ("numpy.random.bit_generator", "__pyx_unpickle_SeedSequence"),
+        ("numpy.random._pcg64", "PCG64"),
+        ("numpy.random._pcg64", "PCG64DXSM"),
+        ("numpy.random._mt19937", "MT19937"),
+        ("numpy.random._philox", "Philox"),
+        ("numpy.random._sfc64", "SFC64"),
+        *(
+            ("builtins", n)
+            for n in (
+                *("bool", "int", "float", "complex", "str", "bytes", "bytearray"),
+                *("tuple", "list", "dict", "set", "frozenset", "range", "slice", "object"),
+            )
+        ),
+        *(("collections", n) for n in ("OrderedDict", "defaultdict", "deque", "Counter")),
+        ("random", "Random"),
+        ("itertools", "count"),
+        *(
+            ("builtins", n) for n in ("max", "min", "sum")
+        ),  # neat-python's fitness criteria  # neat-python's genome and innovation counters
+        ("copyreg", "_reconstructor"),
+    }
+)
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be trusted or used; the message is one line naming the file."""
+
+
+@dataclasses.dataclass(frozen=True)
+class CheckpointHeader:
+    """What a checkpoint says about itself (readable without unpickling anything)."""
+
+    format: int
+    algorithm: str
+    fingerprint: str
+    payload_bytes: int
+    payload_sha256: str
+    meta: dict[str, Any]
+
+
+def fingerprint(config: Mapping[str, Any]) -> str:
+    """A short stable hash of a JSON-able configuration (key order does not matter).
+
+    Callers decide what identifies a run: e.g. the resolved algorithm parameters, the task and
+    the seed, but not the number of generations (so a finished run can be extended).
+    """
+    text = json.dumps(config, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def save_checkpoint(path: str | os.PathLike[str], state: Any, meta: Mapping[str, Any]) -> None:
+    """Write ``state`` to ``path`` atomically. ``meta`` needs str ``algorithm`` and
+    ``fingerprint`` keys; everything in it must be JSON-serialisable (e.g. generation, run id).
+    """
+    target = Path(path)
+    algorithm, fp = meta.get("algorithm"), meta.get("fingerprint")
+    if not isinstance(algorithm, str) or not isinstance(fp, str):
+        raise ValueError(
+            f"checkpoint {target}: meta needs str 'algorithm' and 'fingerprint', got "
+            f"algorithm={algorithm!r}, fingerprint={fp!r}"
+        )
+    payload = pickle.dumps(state, protocol=5)
+    header = {
+        "format": FORMAT_VERSION,
+        "algorithm": algorithm,
+        "fingerprint": fp,
+        "payload_bytes": len(payload),
+        "payload_sha256": hashlib.sha256(payload).hexdigest(),
+        "meta": dict(meta),
+    }
+    try:
+        header_line = json.dumps(header, sort_keys=True, allow_nan=False).encode() + b"\n"
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"checkpoint {target}: meta is not JSON-serialisable ({exc})") from None
+    directory = target.parent if str(target.parent) else Path(".")
+    fd, tmp_name = tempfile.mkstemp(dir=directory, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as tmp:
+            tmp.write(MAGIC + header_line + payload)
+            tmp.flush()
+            os.fsync(tmp.fileno())
+        os.replace(tmp_name, target)
+    except BaseException:
+        Path(tmp_name).unlink(missing_ok=True)
+        raise
+    dir_fd = os.open(directory, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)  # make the rename itself durable
+    finally:
+        os.close(dir_fd)
+
+
+def _split(path: Path) -> tuple[CheckpointHeader, bytes]:
+    """Read and parse the file into header and payload; verify format, length and checksum."""
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise CheckpointError(f"checkpoint {path}: no such file") from None
+    except OSError as exc:
+        raise CheckpointError(f"checkpoint {path}: cannot be read ({exc.strerror})") from None
+    if not data.startswith(MAGIC):
+        raise CheckpointError(f"checkpoint {path}: not a checkpoint file (bad magic)")
+    end = data.find(b"\n", len(MAGIC), len(MAGIC) + _MAX_HEADER_BYTES)
+    if end < 0:
+        raise CheckpointError(f"checkpoint {path}: truncated or corrupt header")
+    try:
+        raw = json.loads(data[len(MAGIC) : end])
+        header = CheckpointHeader(**raw)
+    except (ValueError, TypeError, UnicodeDecodeError):
+        raise CheckpointError(f"checkpoint {path}: corrupt header") from None
+    if header.format != FORMAT_VERSION:
+        raise CheckpointError(
+            f"checkpoint {path}: format version {header.format!r}, this code reads "
+            f"version {FORMAT_VERSION}"
+        )
+    payload = data[end + 1 :]
+    if len(payload) != header.payload_bytes:
+        raise CheckpointError(
+            f"checkpoint {path}: truncated or padded payload ({len(payload)} bytes, header "
+            f"says {header.payload_bytes})"
+        )
+    if hashlib.sha256(payload).hexdigest() != header.payload_sha256:
+        raise CheckpointError(f"checkpoint {path}: payload checksum mismatch (corrupt file)")
+    return header, payload
+
+
+def read_header(path: str | os.PathLike[str]) -> CheckpointHeader:
+    """The verified header of a checkpoint (nothing is unpickled)."""
+    return _split(Path(path))[0]
+
+
+class _RestrictedUnpickler(pickle.Unpickler):
+    """Resolves only the allow-listed globals (see the module docstring)."""
+
+    def find_class(self, module: str, name: str) -> Any:
+        if (module, name) in _ALLOWED_GLOBALS:
+            return super().find_class(module, name)
+        package = module.split(".", 1)[0]
+        if package in _CLASS_PACKAGES and "." not in name:
+            obj = super().find_class(module, name)
+            if isinstance(obj, type):
+                return obj
+            if module in _NEAT_FUNCTION_MODULES and inspect.isfunction(obj):
+                return obj
+        raise pickle.UnpicklingError(f"global '{module}.{name}' is not allowed in a checkpoint")
+
+
+def load_checkpoint(
+    path: str | os.PathLike[str],
+    expected_algorithm: str | None = None,
+    expected_fingerprint: str | None = None,
+) -> tuple[Any, dict[str, Any]]:
+    """Verify and load a checkpoint: ``(state, meta)``.
+
+    Raises ``CheckpointError`` when the file is missing, foreign (another algorithm or
+    fingerprint than expected), truncated, corrupt, or names a global outside the allow-list.
+    """
+    target = Path(path)
+    header, payload = _split(target)
+    if expected_algorithm is not None and header.algorithm != expected_algorithm:
+        raise CheckpointError(
+            f"checkpoint {target}: written by algorithm {header.algorithm!r}, expected "
+            f"{expected_algorithm!r}"
+        )
+    if expected_fingerprint is not None and header.fingerprint != expected_fingerprint:
+        raise CheckpointError(
+            f"checkpoint {target}: configuration fingerprint {header.fingerprint!r} does not "
+            f"match this run's {expected_fingerprint!r} (another configuration or seed)"
+        )
+    try:
+        state = _RestrictedUnpickler(io.BytesIO(payload)).load()
+    except pickle.UnpicklingError as exc:
+        raise CheckpointError(f"checkpoint {target}: refused: {exc}") from None
+    except (AttributeError, ImportError, EOFError, TypeError, ValueError) as exc:
+        raise CheckpointError(
+            f"checkpoint {target}: state cannot be rebuilt by this code "
+            f"({type(exc).__name__}: {exc})"
+        ) from None
+    return state, header.meta
