@@ -1,0 +1,161 @@
+"""Executors return the same results in job order; the process pool ships its context once per
+worker, limits BLAS, and survives (bounded) worker deaths without hanging."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+from threadpoolctl import threadpool_info
+
+from eant2.parallel import (
+    JobError,
+    ProcessExecutor,
+    WorkerFaultError,
+    make_executor,
+)
+
+pytestmark = pytest.mark.timeout(120)
+
+
+def affine(context: dict[str, int], job: int) -> int:
+    return context["scale"] * job + context["offset"]
+
+
+def where(context: object, job: int) -> tuple[int, int, int]:
+    """(pid, id of the context object, largest BLAS thread count) seen by the worker."""
+    threads = max((lib["num_threads"] for lib in threadpool_info()), default=1)
+    time.sleep(0.02)
+    return os.getpid(), id(context), threads
+
+
+def fail_on_three(context: object, job: int) -> int:
+    if job == 3:
+        raise ArithmeticError("three is not allowed")
+    return job
+
+
+def die_on_three(context: object, job: int) -> int:
+    if job == 3:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return job
+
+
+def die_once(context: Path, job: int) -> int:
+    """Kill the own worker the first time job 2 runs (the marker file remembers it)."""
+    marker = context / "died"
+    if job == 2 and not marker.exists():
+        marker.touch()
+        os.kill(os.getpid(), signal.SIGKILL)
+    return 10 * job
+
+
+def sleep_job(context: float, job: int) -> int:
+    time.sleep(context)
+    return job * job
+
+
+CONTEXT = {"scale": 3, "offset": 1}
+
+
+def test_serial_and_processes_agree_in_job_order() -> None:
+    jobs = list(range(17))
+    expected = [3 * j + 1 for j in jobs]
+    serial = make_executor("serial", affine, CONTEXT)
+    processes = make_executor("processes", affine, CONTEXT, n_workers=2)
+    try:
+        assert serial.map(jobs) == expected
+        assert processes.map(jobs) == expected
+        assert processes.map(jobs[::-1]) == expected[::-1]  # the pool is reused
+    finally:
+        processes.close()
+
+
+def test_context_shipped_once_per_worker_and_one_blas_thread() -> None:
+    executor = ProcessExecutor(where, CONTEXT, n_workers=2)
+    try:
+        seen = executor.map(list(range(12))) + executor.map(list(range(6)))
+    finally:
+        executor.close()
+    by_worker: dict[int, set[int]] = {}
+    for pid, context_id, threads in seen:
+        by_worker.setdefault(pid, set()).add(context_id)
+        assert threads == 1
+    assert os.getpid() not in by_worker
+    assert 1 <= len(by_worker) <= 2
+    assert all(len(ids) == 1 for ids in by_worker.values())  # one context object per worker
+
+
+@pytest.mark.parametrize("kind", ["serial", "processes"])
+def test_a_job_exception_fails_at_once_naming_the_job(kind: str) -> None:
+    executor = make_executor(
+        kind, fail_on_three, None, n_workers=2, describe=lambda j: f"job number {j}"
+    )
+    try:
+        with pytest.raises(JobError, match=r"job number 3 failed: ArithmeticError\('three"):
+            executor.map(list(range(6)))
+    finally:
+        executor.close()
+
+
+def test_a_job_that_keeps_killing_its_worker_fails_the_run_with_its_name() -> None:
+    executor = ProcessExecutor(
+        die_on_three, None, n_workers=2, max_retries=2, describe=lambda j: f"job number {j}"
+    )
+    started = time.monotonic()
+    try:
+        with pytest.raises(
+            WorkerFaultError, match=r"job number 3: its worker process died 3 times"
+        ):
+            executor.map(list(range(6)))
+        assert executor.map([0, 1]) == [0, 1]  # the executor is usable afterwards
+    finally:
+        executor.close()
+    assert time.monotonic() - started < 60
+
+
+def test_a_worker_that_dies_once_is_retried(tmp_path: Path) -> None:
+    executor = ProcessExecutor(die_once, tmp_path, n_workers=2, max_retries=1)
+    try:
+        assert executor.map(list(range(8))) == [10 * j for j in range(8)]
+    finally:
+        executor.close()
+    assert executor.restarts == 1 and (tmp_path / "died").exists()
+
+
+def test_a_worker_killed_from_outside_mid_job_is_replaced() -> None:
+    executor = ProcessExecutor(sleep_job, 0.2, n_workers=2, max_retries=2)
+    jobs = list(range(10))
+    results: list[Any] = []
+    runner = threading.Thread(target=lambda: results.append(executor.map(jobs)))
+    try:
+        runner.start()
+        deadline = time.monotonic() + 30
+        while len(executor.worker_pids()) < 2 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.5)  # the workers are busy with their first jobs by now
+        os.kill(executor.worker_pids()[0], signal.SIGKILL)
+        runner.join(timeout=60)
+    finally:
+        executor.close()
+    assert not runner.is_alive()
+    assert results == [[j * j for j in jobs]]
+    assert executor.restarts == 1
+
+
+def test_unknown_executor_and_missing_ray_are_clear(monkeypatch: pytest.MonkeyPatch) -> None:
+    with pytest.raises(
+        ValueError, match="executor 'dask' unknown; allowed: serial, processes, ray"
+    ):
+        make_executor("dask", affine, CONTEXT)
+    with pytest.raises(ValueError, match="n_workers must be >= 1, got 0"):
+        make_executor("processes", affine, CONTEXT, n_workers=0)
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    with pytest.raises(ImportError, match=r"executor 'ray' needs Ray.*pip install 'eant2\[ray\]'"):
+        make_executor("ray", affine, CONTEXT)
