@@ -1,0 +1,259 @@
+"""NEAT through neat-python 2.0.0: the paper's baseline (section 4.1) as an ``Algorithm``.
+
+``step`` runs one generation of neat-python's own loop, ``neat.Population.run(fitness, 1)``:
+its evaluation callback, reproduction (elitism, crossover, mutation), stagnation and
+speciation. Only the fitness evaluation is ours: every genome of the population on all tasks at
+once with the vectorised evaluator (``baselines.neat_eval``, equal to
+``neat.nn.FeedForwardNetwork.activate``), the task's fitness batched over the population.
+Settings: ``baselines.neat_config`` (DESIGN.md, "NEAT baseline").
+
+State. neat-python keeps its evolving state in mutable objects; ``NEATState`` holds all of it
+explicitly: the population (genomes), the species set, the next genome/species/node keys, the
+innovation counter and the state of Python's global ``random``. ``step`` rebuilds the
+``Population`` around a copy of the species set and leaves the input state as it was (only
+the genomes' ``fitness`` attribute is written, as neat-python requires, with the same value
+each time), so a state can be stepped again or pickled at any point: that is the checkpoint.
+
+Randomness. neat-python draws every random number from Python's global ``random`` module and
+offers no other way. ``init`` seeds it with ``random.seed(seed)``, ``seed`` drawn from the
+run's ``numpy.random.Generator``; each call swaps the run's ``random`` state in, runs
+neat-python and swaps the caller's state back, so a run depends on its state alone and the
+rest of the process does not see its draws (not thread-safe: ``random`` is global).
+
+Long runs: species' ``fitness_history`` is kept as its maximum only (all DefaultStagnation
+reads) so that a generation costs the same at 100 and at 100,000.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import random
+from collections.abc import Callable, Mapping
+from itertools import count
+from typing import Any, TypeVar
+
+import neat
+import numpy as np
+from neat.genome import DefaultGenome
+from neat.innovation import InnovationTracker
+from neat.species import DefaultSpeciesSet
+
+from baselines.neat_config import NEATParams, neat_config, write_ini
+from baselines.neat_eval import compile_genome, evaluate_genomes
+from eant2.protocol import ALGORITHMS, Controller, Metrics, Task
+
+__all__ = ["NEAT", "NEATParams", "NEATState", "compile_genome", "genome_to_dict", "write_ini"]
+
+RandomState = tuple[Any, ...]
+T = TypeVar("T")
+
+
+@dataclasses.dataclass(frozen=True)
+class NEATState:
+    """Everything a NEAT run needs to continue: the checkpoint (see the module docstring).
+
+    ``population`` is the generation to be evaluated next (number ``generation``, 0-based);
+    ``best`` the best genome evaluated so far, ``best_test_fitness`` its test-set fitness.
+    """
+
+    params: NEATParams
+    task: Task
+    generation: int
+    population: Mapping[int, DefaultGenome]
+    species: DefaultSpeciesSet
+    next_genome_key: int
+    next_species_key: int
+    next_node_key: int | None
+    innovations: int
+    random_state: RandomState
+    evaluations: int = 0
+    best: DefaultGenome | None = None
+    best_test_fitness: float = float("nan")
+
+
+def _with_random(state: RandomState | int, run: Callable[[], T]) -> tuple[T, RandomState]:
+    """Run ``run`` with Python's ``random`` in ``state`` (or seeded with it); the caller's
+    ``random`` state is restored afterwards. Returns the result and the run's new state."""
+    outer = random.getstate()
+    try:
+        if isinstance(state, int):
+            random.seed(state)
+        else:
+            random.setstate(state)
+        result = run()
+        return result, random.getstate()
+    finally:
+        random.setstate(outer)
+
+
+def _detach(species: DefaultSpeciesSet) -> tuple[DefaultSpeciesSet, int]:
+    """``species`` without its key counter (``indexer``), and the counter's next value."""
+    next_key = next(species.indexer)
+    species.indexer = None
+    for s in species.species.values():
+        s.fitness_history = [max(s.fitness_history)] if s.fitness_history else []
+    return species, next_key
+
+
+def _copy_species(species: DefaultSpeciesSet, next_key: int) -> DefaultSpeciesSet:
+    """A copy that neat-python may change in place (genomes are shared, not copied)."""
+    copied = DefaultSpeciesSet(species.species_set_config, neat.reporting.ReporterSet())
+    copied.indexer = count(next_key)
+    copied.genome_to_species = dict(species.genome_to_species)
+    for sid, s in species.species.items():
+        twin = neat.species.Species(s.key, s.created)
+        twin.__dict__.update(s.__dict__)
+        twin.members = dict(s.members)
+        twin.fitness_history = list(s.fitness_history)
+        copied.species[sid] = twin
+    return copied
+
+
+def genome_to_dict(genome: DefaultGenome, params: NEATParams) -> dict[str, Any]:
+    """JSON form of a genome (``best/neat_genome.json``): nodes, connections, fitness."""
+    return {
+        "key": genome.key,
+        "fitness": genome.fitness,
+        "num_inputs": params.num_inputs,
+        "num_outputs": params.num_outputs,
+        "nodes": [
+            {
+                "key": k,
+                "bias": ng.bias,
+                "response": ng.response,
+                "activation": ng.activation,
+                "aggregation": ng.aggregation,
+            }
+            for k, ng in sorted(genome.nodes.items())
+        ],
+        "connections": [
+            {
+                "in": i,
+                "out": o,
+                "weight": cg.weight,
+                "enabled": cg.enabled,
+                "innovation": cg.innovation,
+            }
+            for (i, o), cg in sorted(genome.connections.items())
+        ],
+    }
+
+
+@ALGORITHMS.register("neat", NEATParams)
+class NEAT:
+    """neat-python's NEAT with the paper's settings (module docstring; ``NEATParams``)."""
+
+    def __init__(self, params: NEATParams) -> None:
+        self.params = params
+
+    def init(self, task: Task, rng: np.random.Generator) -> NEATState:
+        """The initial population (neat-python's ``Population(config)``), seeded from ``rng``."""
+        p = self.params
+        if (task.n_inputs, task.n_outputs) != (p.num_inputs, p.num_outputs):
+            raise ValueError(
+                f"algorithm neat: num_inputs/num_outputs={p.num_inputs}/{p.num_outputs} do not "
+                f"match the task's {task.n_inputs}/{task.n_outputs}"
+            )
+        config = neat_config(p)
+        seed = int(rng.integers(2**63 - 1))  # neat-python's global `random` is seeded with it
+
+        def create() -> neat.Population:
+            config.genome_config.node_indexer = None
+            population = neat.Population(config)
+            for genome in population.population.values():
+                for k in config.genome_config.output_keys:
+                    genome.nodes[k].activation = p.output_activation
+            return population
+
+        population, random_state = _with_random(seed, create)
+        species, next_species_key = _detach(population.species)
+        return NEATState(
+            params=p,
+            task=task,
+            generation=0,
+            population=population.population,
+            species=species,
+            next_genome_key=next(population.reproduction.genome_indexer),
+            next_species_key=next_species_key,
+            next_node_key=_next_node_key(config),
+            innovations=population.reproduction.innovation_tracker.global_counter,
+            random_state=random_state,
+        )
+
+    def step(self, state: NEATState) -> tuple[NEATState, Metrics]:
+        """Evaluate generation ``state.generation`` and breed the next one (one neat-python
+        generation); metrics describe the evaluated generation and the best so far."""
+        config = neat_config(state.params)
+        task = state.task
+        evaluated: list[tuple[list[DefaultGenome], np.ndarray]] = []
+
+        def fitness_function(genomes: list[tuple[int, DefaultGenome]], _: Any) -> None:
+            members = [g for _, g in genomes]
+            moves = evaluate_genomes(members, config.genome_config, task.inputs)
+            fitness = np.asarray(task.fitness(moves), dtype=np.float64)  # (P,)
+            for genome, f in zip(members, fitness, strict=True):
+                genome.fitness = float(f)
+            evaluated.append((members, fitness))
+
+        def generation() -> neat.Population:
+            gc = config.genome_config
+            gc.node_indexer = None if state.next_node_key is None else count(state.next_node_key)
+            species = _copy_species(state.species, state.next_species_key)
+            population = neat.Population(
+                config, (dict(state.population), species, state.generation)
+            )
+            population.reproduction.genome_indexer = count(state.next_genome_key)
+            population.reproduction.innovation_tracker = InnovationTracker(state.innovations)
+            population.run(fitness_function, 1)
+            return population
+
+        population, random_state = _with_random(state.random_state, generation)
+        members, fitness = evaluated[0]
+        best, best_test = state.best, state.best_test_fitness
+        generation_best = population.best_genome
+        if best is None or generation_best.fitness > best.fitness:  # neat-python's rule
+            best = generation_best
+            best_test = float(task.test_fitness(compile_genome(best, config)(task.test_inputs)))
+        species, next_species_key = _detach(population.species)
+        new_state = dataclasses.replace(
+            state,
+            generation=state.generation + 1,
+            population=population.population,
+            species=species,
+            next_genome_key=next(population.reproduction.genome_indexer),
+            next_species_key=next_species_key,
+            next_node_key=_next_node_key(config),
+            innovations=population.reproduction.innovation_tracker.global_counter,
+            random_state=random_state,
+            evaluations=state.evaluations + len(members),
+            best=best,
+            best_test_fitness=best_test,
+        )
+        size, hidden = self._size(best)
+        metrics: Metrics = {
+            "best_fitness": float(best.fitness),
+            "mean_fitness": float(np.mean(fitness)),
+            "best_size": float(size),
+            "best_hidden": float(hidden),
+            "test_fitness": best_test,
+            "evaluations": float(new_state.evaluations),
+            "mean_size": float(np.mean([self._size(g)[0] for g in members])),
+            "species": float(len(species.species)),
+        }
+        return new_state, metrics
+
+    def best(self, state: NEATState) -> Controller:
+        """The best genome evaluated so far as a controller ``(N, 10) -> (N, 3)``."""
+        if state.best is None:
+            raise ValueError("algorithm neat: no generation has been evaluated yet (call step)")
+        return compile_genome(state.best, neat_config(state.params))
+
+    def _size(self, genome: DefaultGenome) -> tuple[int, int]:
+        """``(size, hidden)``: node genes + enabled connection genes; hidden node genes."""
+        nodes, enabled = genome.size()
+        return nodes + enabled, nodes - self.params.num_outputs
+
+
+def _next_node_key(config: neat.Config) -> int | None:
+    indexer = config.genome_config.node_indexer
+    return None if indexer is None else next(indexer)

@@ -1,0 +1,310 @@
+"""The NEAT baseline's settings and the neat-python INI file generated from them.
+
+Paper section 4.1 and DESIGN.md, "NEAT baseline": the paper ran NEAT4J with PAddLink 0.0025,
+PAddNode 0.00125 (nothing is ever removed), PMutation 0.25 of which PWeightReplaced 0.85,
+PToggleLink 0.0001, no bias neurons, one species, the "sparse" start, population 150 or 30.
+``NEATParams`` holds every neat-python setting the adapter uses, with those values as defaults;
+``write_ini`` renders them as neat-python's INI file (saved with each run) and ``neat_config``
+parses that file back into a ``neat.Config``. How each NEAT4J setting maps onto neat-python:
+
+- weights: neat-python's ``r < weight_mutate_rate`` perturbs, ``r < mutate + replace`` redraws,
+  so PMutation 0.25 x PWeightReplaced 0.85 gives ``weight_replace_rate`` 0.2125 and
+  ``weight_mutate_rate`` 0.25 x 0.15 = 0.0375.
+- toggling: neat-python redraws the ``enabled`` flag (it flips in half the cases), so
+  PToggleLink 0.0001 becomes ``enabled_mutate_rate`` 0.0002.
+- no biases: bias initialised with mean 0 and deviation 0 and never mutated, so every bias is 0.0
+  exactly; ``response`` is fixed at 1.0 the same way.
+- one species: ``compatibility_threshold`` 1e9, far above any genome distance; with
+  ``species_elitism`` 1 that species is never removed as stagnant, so a 100,000-generation run
+  cannot go extinct. ``elitism`` 1 keeps the species' best, as NEAT4J does.
+- sparse start: ``partial_nodirect`` with ``connection_fraction`` 1/3, i.e. 10 of the 30
+  input-output links. This is our reading, not a published number: the paper's best NEAT network
+  has 17 genes with 2 hidden neurons, which in neat-python's count (output and hidden node genes
+  plus enabled connections) is 5 nodes + 12 links = 10 initial links plus the net one link each of
+  the 2 node splits adds.
+- activations: neat-python gives every new node ``activation_default``; the adapter (baselines/
+  neat.py) sets the output nodes to ``output_activation`` when it creates the population, and
+  ``activation_mutate_rate`` is 0, so outputs stay ``identity`` (moves are signed millimetres of
+  any size; a squashed output could not express them, NEAT4J needs a linear output function for
+  the same reason) and hidden nodes are ``tanh`` as in EANT2 and NEAT4J. neat-python's tanh is
+  tanh(2.5 z); the factor 2.5 is a rescaling of the incoming weights, and the built-in keeps the
+  INI file usable with plain neat-python.
+- neat-python always recombines two parents drawn from the best ``survival_threshold`` fraction
+  (possibly the same one twice); it has no crossover probability to set.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import os
+import tempfile
+from configparser import ConfigParser
+from pathlib import Path
+from typing import Any
+
+import neat
+from neat.genome import DefaultGenomeConfig
+from neat.math_util import stat_functions
+
+from baselines.neat_eval import ACTIVATIONS, AGGREGATIONS
+
+INIT_TYPES: tuple[str, ...] = ("gaussian", "uniform")
+
+
+@dataclasses.dataclass(frozen=True)
+class NEATParams:
+    """Every neat-python setting of the NEAT baseline (section 4.1; see the module docstring)."""
+
+    pop_size: int = 150  # the paper's larger population; 30 is the other size it tried
+    num_inputs: int = 10
+    num_outputs: int = 3
+    num_hidden: int = 0
+    feed_forward: bool = True
+    initial_connection: str = "partial_nodirect"  # "sparse" start
+    connection_fraction: float = 1 / 3  # 10 of 30 input-output links (module docstring)
+    # speciation: one species
+    compatibility_threshold: float = 1e9
+    compatibility_disjoint_coefficient: float = 1.0
+    compatibility_weight_coefficient: float = 0.5
+    # structural mutation (nothing is removed)
+    conn_add_prob: float = 0.0025
+    conn_delete_prob: float = 0.0
+    node_add_prob: float = 0.00125
+    node_delete_prob: float = 0.0
+    single_structural_mutation: bool = False
+    # node functions
+    hidden_activation: str = "tanh"
+    output_activation: str = "identity"
+    aggregation: str = "sum"
+    # connection weights
+    weight_init_mean: float = 0.0
+    weight_init_stdev: float = 1.0
+    weight_init_type: str = "gaussian"
+    weight_mutate_power: float = 0.5
+    weight_mutate_rate: float = 0.0375
+    weight_replace_rate: float = 0.2125
+    weight_min_value: float = -30.0
+    weight_max_value: float = 30.0
+    # enabled flags
+    enabled_default: bool = True
+    enabled_mutate_rate: float = 0.0002
+    # biases: none (fixed at 0.0)
+    bias_init_mean: float = 0.0
+    bias_init_stdev: float = 0.0
+    bias_mutate_power: float = 0.0
+    bias_mutate_rate: float = 0.0
+    bias_replace_rate: float = 0.0
+    bias_min_value: float = -30.0
+    bias_max_value: float = 30.0
+    # response (gain in front of the activation): fixed at 1.0
+    response_init_mean: float = 1.0
+    response_init_stdev: float = 0.0
+    response_mutate_power: float = 0.0
+    response_mutate_rate: float = 0.0
+    response_replace_rate: float = 0.0
+    response_min_value: float = -30.0
+    response_max_value: float = 30.0
+    # stagnation and reproduction
+    species_fitness_func: str = "mean"
+    max_stagnation: int = 15
+    species_elitism: int = 1
+    elitism: int = 1
+    survival_threshold: float = 0.2
+    min_species_size: int = 1
+
+    def __post_init__(self) -> None:
+        _check_types(self)
+        for name in ("num_inputs", "num_outputs", "max_stagnation"):
+            _require(self, name, getattr(self, name) >= 1, "an integer >= 1")
+        _require(self, "pop_size", self.pop_size >= 2, "an integer >= 2")
+        for name in ("num_hidden", "elitism"):
+            _require(self, name, getattr(self, name) >= 0, "an integer >= 0")
+        _require(self, "species_elitism", self.species_elitism >= 1, "an integer >= 1")
+        _require(self, "min_species_size", self.min_species_size >= 1, "an integer >= 1")
+        _require(
+            self, "feed_forward", self.feed_forward, "True (the evaluator is feed-forward only)"
+        )
+        allowed = DefaultGenomeConfig.allowed_connectivity
+        _require(
+            self, "initial_connection", self.initial_connection in allowed, " | ".join(allowed)
+        )
+        for name in (
+            "connection_fraction",
+            "conn_add_prob",
+            "conn_delete_prob",
+            "node_add_prob",
+            "node_delete_prob",
+            "weight_mutate_rate",
+            "weight_replace_rate",
+            "enabled_mutate_rate",
+            "bias_mutate_rate",
+            "bias_replace_rate",
+            "response_mutate_rate",
+            "response_replace_rate",
+        ):
+            _require(self, name, 0.0 <= getattr(self, name) <= 1.0, "a probability in [0, 1]")
+        _require(self, "survival_threshold", 0.0 < self.survival_threshold <= 1.0, "in (0, 1]")
+        _require(self, "compatibility_threshold", self.compatibility_threshold > 0, "> 0")
+        for name in (
+            "compatibility_disjoint_coefficient",
+            "compatibility_weight_coefficient",
+            "weight_init_stdev",
+            "weight_mutate_power",
+            "bias_init_stdev",
+            "bias_mutate_power",
+            "response_init_stdev",
+            "response_mutate_power",
+        ):
+            _require(self, name, getattr(self, name) >= 0.0, "a finite number >= 0")
+        for gene in ("weight", "bias", "response"):
+            low, high = f"{gene}_min_value", f"{gene}_max_value"
+            _require(self, high, getattr(self, high) >= getattr(self, low), f">= {low}")
+        init_types = " | ".join(INIT_TYPES)
+        _require(self, "weight_init_type", self.weight_init_type in INIT_TYPES, init_types)
+        for name in ("hidden_activation", "output_activation"):
+            _require(self, name, getattr(self, name) in ACTIVATIONS, " | ".join(ACTIVATIONS))
+        _require(self, "aggregation", self.aggregation in AGGREGATIONS, " | ".join(AGGREGATIONS))
+        funcs = " | ".join(stat_functions)
+        _require(self, "species_fitness_func", self.species_fitness_func in stat_functions, funcs)
+
+
+def _check_types(params: NEATParams) -> None:
+    """Coerce ints given for float fields; refuse other type mismatches and non-finite floats."""
+    for field in dataclasses.fields(params):
+        value = getattr(params, field.name)
+        kind = {"int": int, "float": float, "bool": bool, "str": str}[str(field.type)]
+        ok = isinstance(value, kind) and (kind is bool or not isinstance(value, bool))
+        if kind is float and isinstance(value, int) and not isinstance(value, bool):
+            object.__setattr__(params, field.name, float(value))
+            ok = True
+        if kind is float and ok and not math.isfinite(getattr(params, field.name)):
+            ok = False
+        if not ok:
+            raise ValueError(
+                f"algorithm neat: {field.name}={value!r} is invalid; allowed: a finite {field.type}"
+            )
+
+
+def _require(params: NEATParams, name: str, ok: bool, allowed: str) -> None:
+    if not ok:
+        raise ValueError(
+            f"algorithm neat: {name}={getattr(params, name)!r} is invalid; allowed: {allowed}"
+        )
+
+
+def ini_sections(params: NEATParams) -> dict[str, dict[str, str]]:
+    """The INI file's sections as strings, keyed as neat-python expects (no key left implicit)."""
+    p = params
+    genome: dict[str, Any] = {
+        "num_inputs": p.num_inputs,
+        "num_outputs": p.num_outputs,
+        "num_hidden": p.num_hidden,
+        "feed_forward": p.feed_forward,
+        "initial_connection": (
+            f"{p.initial_connection} {p.connection_fraction!r}"
+            if "partial" in p.initial_connection
+            else p.initial_connection
+        ),
+        "compatibility_disjoint_coefficient": p.compatibility_disjoint_coefficient,
+        "compatibility_weight_coefficient": p.compatibility_weight_coefficient,
+        "conn_add_prob": p.conn_add_prob,
+        "conn_delete_prob": p.conn_delete_prob,
+        "node_add_prob": p.node_add_prob,
+        "node_delete_prob": p.node_delete_prob,
+        "single_structural_mutation": p.single_structural_mutation,
+        "structural_mutation_surer": "default",
+        "activation_default": p.hidden_activation,
+        "activation_options": " ".join(dict.fromkeys((p.hidden_activation, p.output_activation))),
+        "activation_mutate_rate": 0.0,
+        "aggregation_default": p.aggregation,
+        "aggregation_options": p.aggregation,
+        "aggregation_mutate_rate": 0.0,
+        "enabled_default": p.enabled_default,
+        "enabled_mutate_rate": p.enabled_mutate_rate,
+        "enabled_rate_to_true_add": 0.0,
+        "enabled_rate_to_false_add": 0.0,
+    }
+    for gene in ("weight", "bias", "response"):
+        for item in ("init_mean", "init_stdev", "mutate_power", "mutate_rate", "replace_rate"):
+            genome[f"{gene}_{item}"] = getattr(p, f"{gene}_{item}")
+        genome[f"{gene}_init_type"] = p.weight_init_type if gene == "weight" else "gaussian"
+        genome[f"{gene}_min_value"] = getattr(p, f"{gene}_min_value")
+        genome[f"{gene}_max_value"] = getattr(p, f"{gene}_max_value")
+    # time constants are unused by feed-forward networks; neat-python's defaults, written out.
+    genome.update(
+        time_constant_init_mean=1.0,
+        time_constant_init_stdev=0.0,
+        time_constant_init_type="gaussian",
+        time_constant_mutate_power=0.0,
+        time_constant_mutate_rate=0.0,
+        time_constant_replace_rate=0.0,
+        time_constant_min_value=0.01,
+        time_constant_max_value=10.0,
+    )
+    sections: dict[str, dict[str, Any]] = {
+        # higher fitness is better in neat-python 2.0.0 whatever the criterion; F <= 0, 0 best.
+        "NEAT": {
+            "fitness_criterion": "max",
+            "fitness_threshold": 0.0,
+            "no_fitness_termination": True,
+            "pop_size": p.pop_size,
+            "reset_on_extinction": False,
+        },
+        "DefaultGenome": genome,
+        "DefaultSpeciesSet": {"compatibility_threshold": p.compatibility_threshold},
+        "DefaultStagnation": {
+            "species_fitness_func": p.species_fitness_func,
+            "max_stagnation": p.max_stagnation,
+            "species_elitism": p.species_elitism,
+        },
+        "DefaultReproduction": {
+            "elitism": p.elitism,
+            "survival_threshold": p.survival_threshold,
+            "min_species_size": p.min_species_size,
+        },
+    }
+    return {
+        name: {key: (repr(v) if isinstance(v, float) else str(v)) for key, v in items.items()}
+        for name, items in sections.items()
+    }
+
+
+INI_HEADER = """\
+# neat-python 2.0.0 configuration of the NEAT baseline, generated by baselines/neat_config.py
+# from the run's algorithm config (paper section 4.1; DESIGN.md "NEAT baseline").
+# Not expressible in this file: output nodes use activation {output!r}, set by the adapter when
+# the population is created (activation_default applies to hidden nodes; it never mutates).
+# neat-python draws its random numbers from Python's global `random`, seeded by the adapter.
+"""
+
+
+def write_ini(params: NEATParams, path: str | os.PathLike[str]) -> Path:
+    """Write neat-python's INI file for ``params`` to ``path`` and return the path."""
+    parser = ConfigParser()
+    for name, items in ini_sections(params).items():
+        parser[name] = items
+    path = Path(path)
+    with path.open("w") as f:
+        f.write(INI_HEADER.format(output=params.output_activation))
+        parser.write(f)
+    return path
+
+
+@functools.lru_cache(maxsize=16)
+def neat_config(params: NEATParams) -> neat.Config:
+    """``neat.Config`` parsed from the INI file of ``params`` (written to a temporary file).
+
+    Cached per params: its only mutable parts (``genome_config.node_indexer`` and
+    ``innovation_tracker``) are set from the algorithm state before each use.
+    """
+    with tempfile.TemporaryDirectory(prefix="neat-config-") as folder:
+        path = write_ini(params, Path(folder) / "neat.ini")
+        return neat.Config(
+            neat.DefaultGenome,
+            neat.DefaultReproduction,
+            neat.DefaultSpeciesSet,
+            neat.DefaultStagnation,
+            str(path),
+        )
