@@ -27,14 +27,17 @@ class Layout:
     ``end``: (n_genes,) one past the last gene of the sub-genome that starts at each gene.
     ``roots``: positions of the ``n_outputs`` output neuron genes, in output order.
     ``position``: neuron id -> position of its gene.
+    ``reads``: neuron id -> ids of the neurons it reads in the same step (its neuron children and
+    forward-jumper sources, in gene order, repeats kept).
     ``level``: neuron id -> topological level: 0 if it reads no neuron in the same step, else
-    1 + the highest level among its neuron children and forward-jumper sources.
+    1 + the highest level among ``reads``.
     """
 
     parent: NDArray[np.int64]
     end: NDArray[np.int64]
     roots: tuple[int, ...]
     position: Mapping[int, int]
+    reads: Mapping[int, tuple[int, ...]]
     level: Mapping[int, int]
 
 
@@ -149,7 +152,8 @@ def parse(
         reads[int(ids[parent[c]])].append(int(ids[c]))
     parent.setflags(write=False)
     end.setflags(write=False)
-    return Layout(parent, end, roots, position, _levels(reads))
+    frozen_reads = {key: tuple(value) for key, value in reads.items()}
+    return Layout(parent, end, roots, position, frozen_reads, _levels(reads))
 
 
 def _levels(reads: Mapping[int, list[int]]) -> dict[int, int]:

@@ -1,0 +1,201 @@
+"""Structural mutation: always valid, pure, function-preserving for added genes, as configured."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from eant2.genes import BIAS, FORWARD, INPUT, RECURRENT
+from eant2.genome import Genome, minimal
+from eant2.mutation import (
+    MutationParams,
+    add_bias,
+    add_connection,
+    add_recurrent,
+    add_subnetwork,
+    mutate,
+    operator_probabilities,
+    remove_connection,
+)
+from eant2.network import reference_sequence
+
+WITH_RECURRENT = MutationParams(add_recurrent=0.2)
+ADDING = (add_subnetwork, add_connection, add_bias, add_recurrent)
+
+
+def _randomised(genome: Genome, rng: np.random.Generator) -> Genome:
+    return genome.with_weights(rng.normal(size=len(genome)))
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    steps=st.integers(0, 50),
+    n_inputs=st.integers(1, 10),
+    n_outputs=st.integers(1, 3),
+    recurrent=st.booleans(),
+)
+def test_any_sequence_of_mutations_from_minimal_yields_valid_genomes(
+    seed: int, steps: int, n_inputs: int, n_outputs: int, recurrent: bool
+) -> None:
+    rng = np.random.default_rng(seed)
+    params = WITH_RECURRENT if recurrent else MutationParams()
+    genome = minimal(n_inputs, n_outputs)
+    for _ in range(steps):
+        before = genome.to_dict()
+        child = mutate(genome, rng, params)
+        child.validate()
+        assert Genome.from_dict(child.to_dict()) == child
+        assert genome.to_dict() == before  # the parent is never changed
+        assert child.structure_key() != genome.structure_key()
+        assert abs(len(child) - len(genome)) >= 1
+        assert genome.hidden_neurons() <= child.hidden_neurons()
+        genome = child
+    if not recurrent:
+        assert not np.any(genome.kind == RECURRENT)
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), steps=st.integers(1, 30))
+def test_added_genes_leave_the_parents_function_exactly_unchanged(seed: int, steps: int) -> None:
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(3, 8, 4))  # an episode of 3 steps, so recurrent jumpers count
+    genome = minimal(4, 2, hidden="sigmoid")
+    for _ in range(steps):
+        parent = _randomised(genome, rng)
+        operator = ADDING[int(rng.integers(len(ADDING)))]
+        try:
+            child = operator(parent, rng, WITH_RECURRENT)
+        except ValueError:
+            continue  # not applicable to this genome
+        assert np.array_equal(reference_sequence(child, X), reference_sequence(parent, X))
+        genome = child
+
+
+def test_add_subnetwork_adds_one_hidden_neuron_on_about_half_the_inputs() -> None:
+    rng = np.random.default_rng(7)
+    parent = minimal(10, 3)
+    sizes = []
+    for _ in range(300):
+        child = add_subnetwork(parent, rng)
+        (new,) = child.hidden_neurons() - parent.hidden_neurons()
+        assert new not in parent.layout.position
+        p = child.layout.position[new]
+        assert child.weight[p] == 0.0
+        k = int(child.arity[p])
+        assert len(child) == len(parent) + 1 + k
+        ids = child.id[p + 1 : p + 1 + k]
+        assert np.all(child.kind[p + 1 : p + 1 + k] == INPUT) and len(set(ids.tolist())) == k
+        assert np.any(child.weight[p + 1 : p + 1 + k] != 0.0)  # a movable feature (docstring)
+        assert child.layout.parent[p] >= 0
+        sizes.append(k)
+    assert min(sizes) >= 1 and max(sizes) <= 10
+    assert 4.6 < np.mean(sizes) < 5.4  # ~50% of 10 inputs (plus the at-least-one rule)
+    assert len(set(sizes)) > 4  # the exact percentage is random
+
+
+def test_zero_input_sd_gives_the_papers_all_zero_subnetwork() -> None:
+    rng = np.random.default_rng(0)
+    child = add_subnetwork(minimal(5, 1), rng, MutationParams(subnetwork_input_sd=0.0))
+    assert np.count_nonzero(child.weight) == 1  # only the output neuron's weight 1.0
+
+
+def test_add_subnetwork_attaches_to_every_kind_of_neuron() -> None:
+    rng = np.random.default_rng(3)
+    genome = minimal(3, 1)
+    for _ in range(6):
+        genome = add_subnetwork(genome, rng)
+    parents = {
+        int(genome.layout.parent[genome.layout.position[h]]) for h in genome.hidden_neurons()
+    }
+    assert parents - {0}, "some subnetwork should hang below a hidden neuron"
+
+
+def test_add_connection_adds_a_zero_weight_input_or_jumper_until_none_is_left() -> None:
+    rng = np.random.default_rng(1)
+    genome = remove_connection(minimal(2, 2), rng)
+    seen = set()
+    while True:
+        try:
+            child = add_connection(genome, rng)
+        except ValueError as error:
+            assert "add_connection does not apply" in str(error)
+            break
+        assert len(child) == len(genome) + 1 and np.sum(child.weight != 0) == 2
+        grown = np.bincount(child.kind, minlength=5) - np.bincount(genome.kind, minlength=5)
+        seen.add(int(np.argmax(grown)))
+        genome = child
+    assert seen == {INPUT, FORWARD}
+    # saturated: each output reads both inputs and the other output can not also read it back
+    assert np.count_nonzero(genome.kind == FORWARD) == 1
+
+
+def test_remove_connection_never_leaves_a_neuron_without_children() -> None:
+    rng = np.random.default_rng(2)
+    genome = minimal(3, 2)
+    for _ in range(4):
+        genome = remove_connection(genome, rng)
+    assert genome.arity.tolist().count(1) == 2 and len(genome) == 4
+    with pytest.raises(ValueError, match="remove_connection does not apply"):
+        remove_connection(genome, rng)
+
+
+def test_add_bias_once_per_neuron_and_recurrent_jumpers_only_when_asked() -> None:
+    rng = np.random.default_rng(4)
+    genome = add_bias(minimal(2, 1), rng)
+    assert genome.kind.tolist().count(BIAS) == 1
+    with pytest.raises(ValueError, match="add_bias does not apply"):
+        add_bias(genome, rng)
+    loop = add_recurrent(genome, rng)
+    assert loop.kind.tolist().count(RECURRENT) == 1 and loop.id[1] == 0  # a self-loop
+    genome = minimal(4, 2)
+    for _ in range(100):
+        genome = mutate(genome, rng)
+    assert not np.any(genome.kind == RECURRENT)
+
+
+def test_mutate_renormalises_over_the_operators_that_apply() -> None:
+    single = minimal(1, 1)  # one neuron, one input: nothing to connect or remove
+    p = operator_probabilities(single, MutationParams())
+    assert p == {
+        "add_subnetwork": 0.5,
+        "add_connection": 0.0,
+        "remove_connection": 0.0,
+        "add_bias": 0.5,
+        "add_recurrent": 0.0,
+    }
+    only = MutationParams(add_subnetwork=0, add_connection=1, remove_connection=0, add_bias=0)
+    with pytest.raises(ValueError, match=r"no enabled mutation applies .*\['add_connection'\]"):
+        mutate(single, np.random.default_rng(0), only)
+
+
+def test_mutate_is_deterministic_given_the_generator() -> None:
+    def run(seed: int) -> Genome:
+        rng = np.random.default_rng(seed)
+        genome = minimal(10, 3)
+        for _ in range(20):
+            genome = mutate(genome, rng)
+        return genome
+
+    assert run(5) == run(5)
+    assert len({run(s).structure_key() for s in range(4)}) == 4
+
+
+@pytest.mark.parametrize(
+    ("values", "message"),
+    [
+        ({"add_bias": -0.1}, "add_bias must be a finite number >= 0"),
+        ({"add_subnetwork": float("nan")}, "add_subnetwork must be a finite number >= 0"),
+        (
+            {"add_subnetwork": 0, "add_connection": 0, "remove_connection": 0, "add_bias": 0},
+            "at least one of",
+        ),
+        ({"subnetwork_input_fraction": 0.0}, r"subnetwork_input_fraction must be in \(0, 1\]"),
+        ({"subnetwork_input_sd": -1.0}, "subnetwork_input_sd must be a finite number >= 0"),
+    ],
+)
+def test_mutation_params_reject_bad_values(values: dict[str, float], message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        MutationParams(**values)
