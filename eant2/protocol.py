@@ -47,8 +47,11 @@ class Task(Protocol):
     finite.
     """
 
-    n_inputs: int
-    n_outputs: int
+    @property
+    def n_inputs(self) -> int: ...
+
+    @property
+    def n_outputs(self) -> int: ...
 
     @property
     def inputs(self) -> FloatArray: ...
