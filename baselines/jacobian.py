@@ -1,0 +1,158 @@
+"""The analytic reference controllers of the paper: the Image Jacobian and no movement.
+
+Paper Sec. 4: "Calculating the robot movement using the (undamped) product of the Image Jacobian's
+pseudoinverse with the negative image error, a standard method [15] yields a fitness of -0.61",
+and a network that avoids all movement scores -0.85. Both are one-generation methods behind the
+common ``Algorithm`` protocol (DESIGN.md, "One protocol for every method"): ``step`` evaluates
+them once (a repeated step returns the same metrics and does not count evaluations again).
+
+The Image Jacobian is the pseudo-inverse of the 8x3 translation-only interaction matrix at the
+current image features, built with the exact current depth (``eant2.tasks.geometry``), times
+the image error ``y* - y``; ``damping`` scales the move (1.0 = undamped, as in the paper). The
+depth and the current features are not among the 10 controller inputs, so this controller has
+privileged access to the task: ``best(state)`` returns a ``JacobianController`` bound to the
+training and the test tasks of the benchmark. It recognises which of the two input arrays it is
+given (by value) and applies that set's per-task gains to the image error in the inputs; other
+inputs raise ValueError.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from numpy.typing import NDArray
+
+from eant2.protocol import ALGORITHMS, Controller, Metrics, Task
+from eant2.tasks import geometry
+from eant2.tasks.visual_servoing import TaskSet, VisualServoing
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclasses.dataclass(frozen=True)
+class JacobianParams:
+    """``damping``: factor on the Jacobian move (1.0 = the paper's undamped controller)."""
+
+    damping: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.damping) and self.damping > 0.0):
+            raise ValueError(f"jacobian.damping must be finite and > 0, got {self.damping!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class NoMoveParams:
+    """No parameters: the controller never moves."""
+
+
+@dataclasses.dataclass(frozen=True)
+class JacobianController:
+    """Image-Jacobian moves for the benchmark's training or test tasks (module docstring).
+
+    inputs, test_inputs: (N, 10) the arrays it accepts; gain, test_gain: (N, 3, 8).
+    """
+
+    inputs: FloatArray
+    gain: FloatArray
+    test_inputs: FloatArray
+    test_gain: FloatArray
+
+    @classmethod
+    def for_task(cls, task: VisualServoing, damping: float = 1.0) -> JacobianController:
+        def gain(s: TaskSet) -> FloatArray:
+            return geometry.jacobian_gain(s.features, s.depths, task.focal_length, damping)
+
+        return cls(task.inputs, gain(task.train), task.test_inputs, gain(task.test))
+
+    def __call__(self, inputs: FloatArray) -> FloatArray:
+        """Moves (N, 3) for the training or the test inputs (N, 10)."""
+        inputs = np.asarray(inputs, dtype=np.float64)
+        for known, gain in ((self.inputs, self.gain), (self.test_inputs, self.test_gain)):
+            if inputs.shape == known.shape and np.array_equal(inputs, known):
+                return geometry.jacobian_moves(gain, inputs[:, :8])
+        raise ValueError(
+            f"the Image-Jacobian controller needs the exact depth, so it only accepts the "
+            f"benchmark's training or test inputs ({self.inputs.shape}); got other inputs "
+            f"of shape {inputs.shape}"
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class ZeroController:
+    """Zero moves (N, n_outputs) for any inputs (N, n_inputs)."""
+
+    n_outputs: int = 3
+
+    def __call__(self, inputs: FloatArray) -> FloatArray:
+        return np.zeros((np.asarray(inputs).shape[0], self.n_outputs))
+
+
+@dataclasses.dataclass(frozen=True)
+class BaselineState:
+    """The task, the controller and, after the first step, its metrics (picklable)."""
+
+    task: Task
+    controller: Controller
+    metrics: Metrics | None = None
+
+
+def _evaluate(state: BaselineState) -> tuple[BaselineState, Metrics]:
+    if state.metrics is None:
+        task, controller = state.task, state.controller
+        train = float(task.fitness(controller(task.inputs)))
+        metrics: Metrics = {
+            "best_fitness": train,
+            "mean_fitness": train,
+            "best_size": 0.0,
+            "best_hidden": 0.0,
+            "test_fitness": float(task.test_fitness(controller(task.test_inputs))),
+            "evaluations": 1.0,
+        }
+        state = dataclasses.replace(state, metrics=metrics)
+    assert state.metrics is not None
+    return state, dict(state.metrics)
+
+
+def _require_servoing(task: Task, name: str) -> VisualServoing:
+    if not isinstance(task, VisualServoing):
+        raise ValueError(
+            f"algorithm {name!r} needs the visual-servoing task (VisualServoing), got "
+            f"{type(task).__name__}"
+        )
+    return task
+
+
+@ALGORITHMS.register("jacobian", JacobianParams)
+class ImageJacobian:
+    """One undamped (or damped) Image-Jacobian step per task; one generation."""
+
+    def __init__(self, params: JacobianParams) -> None:
+        self.params = params
+
+    def init(self, task: Task, rng: np.random.Generator) -> BaselineState:
+        servoing = _require_servoing(task, "jacobian")
+        return BaselineState(servoing, JacobianController.for_task(servoing, self.params.damping))
+
+    def step(self, state: BaselineState) -> tuple[BaselineState, Metrics]:
+        return _evaluate(state)
+
+    def best(self, state: BaselineState) -> Controller:
+        return state.controller
+
+
+@ALGORITHMS.register("no_move", NoMoveParams)
+class NoMove:
+    """The controller that never moves (the paper's F = -0.85 reference)."""
+
+    def __init__(self, params: NoMoveParams) -> None:
+        self.params = params
+
+    def init(self, task: Task, rng: np.random.Generator) -> BaselineState:
+        return BaselineState(task, ZeroController(task.n_outputs))
+
+    def step(self, state: BaselineState) -> tuple[BaselineState, Metrics]:
+        return _evaluate(state)
+
+    def best(self, state: BaselineState) -> Controller:
+        return state.controller

@@ -1,0 +1,3 @@
+name: jacobian
+generations: 1
+damping: 1.0

@@ -1,0 +1,2 @@
+name: no_move
+generations: 1

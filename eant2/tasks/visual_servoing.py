@@ -1,0 +1,376 @@
+"""The simulated 3-DOF eye-in-hand visual-servoing benchmark (paper Sec. 3; DESIGN.md, same name).
+
+``load_task()`` reads the frozen data set ``data/visual_servoing.npz`` (checksum verified) and
+returns a ``VisualServoing`` task: 1023 training and 1023 test start poses, each paired with one of
+29 teach poses. A controller maps the 10 inputs of a task (image error ``y* - y`` and the two image
+diagonals) to one relative camera move ``(dx, dy, dz)`` in the camera frame (mm); the fitness of
+a batch of moves is Eq. (1) of the paper,
+
+    F = -sqrt( mean_i ( 1/4 sum_j ||y*_j - y_ij||^2 + b_i ) ),
+
+with ``y_i`` the image features after the move and ``b_i`` the badness:
+
+- visibility: ``1/4 sum_j (o_j / VISIBILITY_SCALE)^2``, ``o_j`` the distance (mm) by which marker j
+  lies outside the sensor after the move;
+- contact: the camera touches the object when its depth reaches ``contact_distance``; the move
+  stops there (the executed move is the commanded one scaled down along its line, so no point is
+  ever projected at depth <= 0) and ``b`` grows by the commanded penetration / ``CONTACT_SCALE``;
+- reach: each move component is clipped to ``+-MAX_MOVE`` mm (the workspace); the excess adds
+  ``excess / REACH_SCALE``.
+
+``b`` is capped at ``MAX_BADNESS`` and the per-task image term at ``MAX_IMAGE_ERROR``; a move with a
+NaN component scores both caps (the worst value), +-inf is clipped and gets ``MAX_BADNESS``. All
+pieces are continuous in the move, so a small change of move gives a small change of fitness.
+
+Fast path: markers lie in a plane parallel to the sensor, so after a move every marker has the
+same depth ``Z'`` and ``y_j = c + (f/Z') delta_j`` with ``c`` the image of the marker centroid
+and ``delta_j`` the fixed marker offsets (sum 0). Eq. (1)'s inner term is then exactly
+``|c* - c|^2 + (s* - f/Z')^2 mean_j |delta_j|^2`` (``s* = f/Z*``; the cross term vanishes),
+which needs no per-marker arrays and has no cancellation at the exact move.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.resources
+import zipfile
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from eant2.tasks import geometry
+from eant2.tasks.generate import ARRAY_NAMES, checksum
+
+FloatArray = NDArray[np.float64]
+
+#: Checksum (``generate.checksum``) of the frozen data set shipped with the package.
+EXPECTED_SHA256 = "a4d07593ea01344c6f9b109aaa35c94ff8f2f1725b02981e235256b2db665deb"
+DATA_FILE = "visual_servoing.npz"
+
+VISIBILITY_SCALE = 1.0  # mm outside the sensor for a visibility badness of 1/4 per marker
+CONTACT_SCALE = 10.0  # mm of commanded penetration per unit of contact badness
+MAX_MOVE = 1000.0  # mm per camera axis: the robot's workspace
+REACH_SCALE = 100.0  # mm beyond the workspace per unit of reach badness
+MAX_BADNESS = 10.0
+MAX_IMAGE_ERROR = 100.0  # mm^2: cap of the per-task mean squared marker error
+REACH_LIMIT = MAX_MOVE + REACH_SCALE * MAX_BADNESS  # commanded moves beyond: maximal badness
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskSet:
+    """One set of start poses (training or test) with everything the fitness precomputes.
+
+    features, teach_features: (N, 8); depths: (N,); inputs: (N, 10); the rest are the fast path's
+    per-task constants (module docstring): ``centroid`` (N, 2) marker centroid in the camera frame,
+    ``teach_centroid`` (N, 2) its image at the teach pose, ``teach_scale`` (N,) ``f / Z*``,
+    ``travel`` (N,) depth left before contact.
+    """
+
+    features: FloatArray
+    teach_features: FloatArray
+    depths: FloatArray
+    inputs: FloatArray
+    centroid: FloatArray
+    teach_centroid: FloatArray
+    teach_scale: FloatArray
+    travel: FloatArray
+
+    @property
+    def n_tasks(self) -> int:
+        return int(self.depths.shape[0])
+
+
+@dataclasses.dataclass(frozen=True)
+class Outcome:
+    """Per-task result of a batch of moves: ``image_error`` and ``badness``, both (..., N)."""
+
+    image_error: FloatArray
+    badness: FloatArray
+
+    @property
+    def fitness(self) -> FloatArray:
+        """Eq. (1): (...)."""
+        return -np.sqrt(np.mean(self.image_error + self.badness, axis=-1))
+
+
+def _task_set(arrays: dict[str, NDArray[np.generic]], start_key: str, pairing_key: str) -> TaskSet:
+    markers = np.asarray(arrays["markers"], dtype=np.float64)
+    f = float(arrays["focal_length"])
+    start = np.asarray(arrays[start_key], dtype=np.float64)
+    teach = np.asarray(arrays["teach_poses"], dtype=np.float64)[np.asarray(arrays[pairing_key])]
+    points = geometry.camera_points(markers, start)
+    teach_points = geometry.camera_points(markers, teach)
+    features = geometry.project(points, f)
+    teach_features = geometry.project(teach_points, f)
+    depths = points[:, 0, 2].copy()
+    return TaskSet(
+        features=features,
+        teach_features=teach_features,
+        depths=depths,
+        inputs=geometry.controller_inputs(features, teach_features),
+        centroid=points[:, :, :2].mean(axis=1),
+        teach_centroid=f * teach_points[:, :, :2].mean(axis=1) / teach_points[:, :1, 2],
+        teach_scale=f / teach_points[:, 0, 2],
+        travel=depths - float(arrays["contact_distance"]),
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class VisualServoing:
+    """The benchmark (implements ``eant2.protocol.Task``); build it with ``load_task``.
+
+    Raw data as in the npz (DESIGN.md): ``markers`` (4, 3), ``focal_length``, ``sensor`` (2,),
+    ``contact_distance``, ``teach_poses`` (29, 4, 4), ``start_poses``/``test_start_poses``
+    (N, 4, 4), ``pairing``/``test_pairing`` (N,); ``train`` and ``test`` hold the derived
+    per-task arrays (``TaskSet``).
+    """
+
+    markers: FloatArray
+    focal_length: float
+    sensor: FloatArray
+    contact_distance: float
+    teach_poses: FloatArray
+    start_poses: FloatArray
+    test_start_poses: FloatArray
+    pairing: NDArray[np.int64]
+    test_pairing: NDArray[np.int64]
+    train: TaskSet
+    test: TaskSet
+    offsets: FloatArray  # (4, 2) marker offsets from their centroid, camera frame (mm)
+    spread: float  # mean_j |offset_j|^2 (mm^2)
+    u_levels: FloatArray  # distinct u (resp. v) offsets and how many markers share each
+    u_counts: NDArray[np.int64]
+    v_levels: FloatArray
+    v_counts: NDArray[np.int64]
+    n_inputs: int = 10
+    n_outputs: int = 3
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, NDArray[np.generic]]) -> VisualServoing:
+        """Build the task from the arrays of ``generate.ARRAY_NAMES`` (no checksum check)."""
+        markers = np.asarray(arrays["markers"], dtype=np.float64)
+        rotation = np.asarray(arrays["teach_poses"])[0, :3, :3]
+        offsets = np.ascontiguousarray(((markers - markers.mean(axis=0)) @ rotation)[:, :2])
+        u_levels, u_counts = np.unique(offsets[:, 0], return_counts=True)
+        v_levels, v_counts = np.unique(offsets[:, 1], return_counts=True)
+        return cls(
+            markers=markers,
+            focal_length=float(arrays["focal_length"]),
+            sensor=np.asarray(arrays["sensor"], dtype=np.float64),
+            contact_distance=float(arrays["contact_distance"]),
+            teach_poses=np.asarray(arrays["teach_poses"], dtype=np.float64),
+            start_poses=np.asarray(arrays["start_poses"], dtype=np.float64),
+            test_start_poses=np.asarray(arrays["test_start_poses"], dtype=np.float64),
+            pairing=np.asarray(arrays["pairing"], dtype=np.int64),
+            test_pairing=np.asarray(arrays["test_pairing"], dtype=np.int64),
+            train=_task_set(arrays, "start_poses", "pairing"),
+            test=_task_set(arrays, "test_start_poses", "test_pairing"),
+            offsets=offsets,
+            spread=float(np.mean(np.sum(offsets**2, axis=-1))),
+            u_levels=u_levels,
+            u_counts=u_counts.astype(np.int64),
+            v_levels=v_levels,
+            v_counts=v_counts.astype(np.int64),
+        )
+
+    # --- the Task protocol -------------------------------------------------------------------
+    @property
+    def n_tasks(self) -> int:
+        return self.train.n_tasks
+
+    @property
+    def inputs(self) -> FloatArray:
+        """Training inputs (N, 10): image error (u1, v1, ..., u4, v4), |p1-p3|, |p2-p4|."""
+        return self.train.inputs
+
+    @property
+    def test_inputs(self) -> FloatArray:
+        """Test inputs (N, 10), same layout as ``inputs``."""
+        return self.test.inputs
+
+    def fitness(self, moves: FloatArray) -> FloatArray:
+        """Eq. (1) on the training tasks: moves (..., N, 3) -> (...), in [-sqrt(caps), 0]."""
+        return self.evaluate(moves).fitness
+
+    def test_fitness(self, moves: FloatArray) -> FloatArray:
+        """Eq. (1) on the test tasks: moves (..., N, 3) -> (...)."""
+        return self.evaluate(moves, test=True).fitness
+
+    # --- what the Image Jacobian and the reports use ------------------------------------------
+    @property
+    def features(self) -> FloatArray:
+        """Current (start) image features of the training tasks (N, 8)."""
+        return self.train.features
+
+    @property
+    def depths(self) -> FloatArray:
+        """Exact current marker depth of the training tasks (N,), mm."""
+        return self.train.depths
+
+    @property
+    def teach_features(self) -> FloatArray:
+        """Desired image features y* of the training tasks (N, 8)."""
+        return self.train.teach_features
+
+    def exact_moves(self, test: bool = False) -> FloatArray:
+        """Teach minus start position in the camera frame (N, 3): the benchmark's limit F = 0."""
+        start, pairing = (
+            (self.test_start_poses, self.test_pairing) if test else (self.start_poses, self.pairing)
+        )
+        return geometry.exact_moves(start, self.teach_poses[pairing])
+
+    def evaluate(self, moves: FloatArray, test: bool = False) -> Outcome:
+        """Per-task image error and badness of moves (..., N, 3) (module docstring)."""
+        s = self.test if test else self.train
+        moves = np.asarray(moves, dtype=np.float64)
+        if moves.shape[-2:] != (s.n_tasks, 3):
+            raise ValueError(f"moves must have shape (..., {s.n_tasks}, 3), got {moves.shape}")
+        if np.all(np.abs(moves) <= MAX_MOVE):  # the common case (False if any NaN)
+            return self._outcome(s, moves, None, None)
+        finite = (
+            np.isfinite(moves[..., 0]) & np.isfinite(moves[..., 1]) & np.isfinite(moves[..., 2])
+        )
+        # Beyond REACH_LIMIT the badness is capped anyway: clipping there keeps sums finite.
+        commanded = np.nan_to_num(np.clip(moves, -REACH_LIMIT, REACH_LIMIT), copy=False)
+        executed = np.clip(commanded, -MAX_MOVE, MAX_MOVE)
+        excess = np.abs(commanded) - np.abs(executed)
+        reach = (excess[..., 0] + excess[..., 1] + excess[..., 2]) / REACH_SCALE
+        return self._outcome(s, executed, reach, finite)
+
+    def _outcome(
+        self,
+        s: TaskSet,
+        moves: FloatArray,
+        reach: FloatArray | None,
+        finite: NDArray[np.bool_] | None,
+    ) -> Outcome:
+        """The fast path of ``evaluate`` for moves (..., N, 3) inside the workspace.
+
+        Written with in-place operations: it runs millions of times inside CMA-ES.
+        """
+        dx, dy, dz = moves[..., 0], moves[..., 1], moves[..., 2]
+        badness = dz - s.travel  # commanded penetration of the object (mm) where > 0
+        if np.any(badness > 0.0):
+            # The move stops at contact: scaled by t along its line, it ends at depth travel.
+            t = s.travel / np.maximum(dz, s.travel)
+            dx, dy, dz = t * dx, t * dy, np.minimum(dz, s.travel)
+            np.maximum(badness, 0.0, out=badness)
+            badness *= 1.0 / CONTACT_SCALE
+        else:
+            badness[...] = 0.0
+        scale = self.focal_length / (s.depths - dz)  # f / Z' after the move
+        cu = s.centroid[:, 0] - dx
+        cu *= scale
+        cv = s.centroid[:, 1] - dy
+        cv *= scale
+        # Eq. (1), inner term, as centroid error plus scale error (module docstring).
+        error = s.teach_centroid[:, 0] - cu
+        error *= error
+        term = s.teach_centroid[:, 1] - cv
+        term *= term
+        error += term
+        np.subtract(s.teach_scale, scale, out=term)
+        term *= term
+        term *= self.spread
+        error += term
+
+        # Visibility: marker j is seen at (cu, cv) + scale * offset_j; squared distance outside.
+        for centre, levels, counts, half in (
+            (cu, self.u_levels, self.u_counts, self.sensor[0] / 2.0),
+            (cv, self.v_levels, self.v_counts, self.sensor[1] / 2.0),
+        ):
+            for level, count in zip(levels, counts, strict=True):
+                np.multiply(scale, level, out=term)
+                term += centre
+                np.abs(term, out=term)
+                term -= half
+                np.maximum(term, 0.0, out=term)
+                term *= term
+                term *= count / (4.0 * VISIBILITY_SCALE**2)
+                badness += term
+        if reach is not None:
+            badness += reach
+        np.minimum(badness, MAX_BADNESS, out=badness)
+        np.minimum(error, MAX_IMAGE_ERROR, out=error)
+        if finite is not None:
+            badness[~finite] = MAX_BADNESS
+            error[~finite] = MAX_IMAGE_ERROR
+        return Outcome(image_error=error, badness=badness)
+
+
+def default_path() -> Path:
+    """The frozen data set inside the installed package."""
+    return Path(str(importlib.resources.files("eant2.tasks") / "data" / DATA_FILE))
+
+
+def read_arrays(path: Path) -> dict[str, NDArray[np.generic]]:
+    """The named arrays of a data file; missing, unreadable or incomplete -> ValueError."""
+    if not path.is_file():
+        raise ValueError(f"visual-servoing data file {path} does not exist")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {name: data[name] for name in data.files}
+    except (OSError, ValueError, zipfile.BadZipFile) as error:
+        raise ValueError(
+            f"visual-servoing data file {path} is not a readable npz: {error}"
+        ) from None
+    missing = [name for name in ARRAY_NAMES if name not in arrays]
+    if missing:
+        raise ValueError(
+            f"visual-servoing data file {path} lacks array(s) {', '.join(missing)}; "
+            f"expected {', '.join(ARRAY_NAMES)}"
+        )
+    return arrays
+
+
+def load_task(
+    path: Path | str | None = None, expected_sha256: str | None = EXPECTED_SHA256
+) -> VisualServoing:
+    """Load the benchmark from the frozen npz (default: the package's copy), checksum verified.
+
+    ``expected_sha256=None`` skips the check (for a data set regenerated with other ranges).
+    A missing file, a file that is not the expected npz or a checksum mismatch -> ValueError.
+    """
+    file = default_path() if path is None else Path(path)
+    arrays = read_arrays(file)
+    if expected_sha256 is not None:
+        actual = checksum(arrays)
+        if actual != expected_sha256:
+            raise ValueError(
+                f"visual-servoing data file {file} has checksum {actual}, "
+                f"expected {expected_sha256}"
+            )
+    return VisualServoing.from_arrays(arrays)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m eant2.tasks.visual_servoing --summary | --json``."""
+    import argparse
+    import json
+
+    parser = argparse.ArgumentParser(prog="python -m eant2.tasks.visual_servoing")
+    mode = parser.add_mutually_exclusive_group(required=True)
+    mode.add_argument("--summary", action="store_true", help="human-readable reference values")
+    mode.add_argument("--json", action="store_true", help="the same as JSON")
+    parser.add_argument(
+        "--data", type=Path, default=None, help="npz file (default: the frozen one)"
+    )
+    args = parser.parse_args(argv)
+    # Import by name: under ``python -m`` this file is ``__main__``, a second copy of the module.
+    from eant2.tasks import visual_servoing
+    from eant2.tasks.summary import format_summary, summarize
+
+    try:
+        figures = summarize(visual_servoing.load_task(args.data))
+    except ValueError as error:
+        parser.exit(2, f"error: {error}\n")
+    if args.json:
+        print(json.dumps(figures.to_dict(), indent=2))
+    else:
+        print(format_summary(figures))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,263 @@
+"""The visual-servoing benchmark: frozen data, fitness semantics, robustness, anchors."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from eant2.protocol import Task
+from eant2.tasks import generate, geometry
+from eant2.tasks.summary import summarize
+from eant2.tasks.visual_servoing import (
+    CONTACT_SCALE,
+    EXPECTED_SHA256,
+    MAX_BADNESS,
+    MAX_IMAGE_ERROR,
+    MAX_MOVE,
+    REACH_SCALE,
+    VISIBILITY_SCALE,
+    VisualServoing,
+    default_path,
+    load_task,
+)
+
+N = 1023
+
+
+@pytest.fixture(scope="module")
+def task() -> VisualServoing:
+    return load_task()
+
+
+def reference_outcome(
+    task: VisualServoing, moves: np.ndarray, test: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (1)'s per-task terms the slow, obvious way: move the pose, project all 4 markers.
+
+    moves: (N, 3) finite -> image error (N,), badness (N,).
+    """
+    start, pairing = (
+        (task.test_start_poses, task.test_pairing) if test else (task.start_poses, task.pairing)
+    )
+    teach = task.teach_poses[pairing]
+    depth = geometry.camera_points(task.markers, start)[:, 0, 2]
+    executed = np.clip(moves, -MAX_MOVE, MAX_MOVE)
+    reach = np.sum(np.abs(moves) - np.abs(executed), axis=1) / REACH_SCALE
+    travel = depth - task.contact_distance
+    penetration = np.maximum(executed[:, 2] - travel, 0.0)
+    fraction = np.where(penetration > 0, travel / np.maximum(executed[:, 2], 1e-300), 1.0)
+    moved = start.copy()
+    moved[:, :3, 3] += np.einsum("nij,nj->ni", start[:, :3, :3], fraction[:, None] * executed)
+    y = geometry.image_features(task.markers, moved, task.focal_length).reshape(N, 4, 2)
+    y_star = geometry.image_features(task.markers, teach, task.focal_length).reshape(N, 4, 2)
+    error = np.sum((y_star - y) ** 2, axis=(1, 2)) / 4.0
+    outside = np.maximum(np.abs(y) - task.sensor / 2.0, 0.0)
+    visibility = np.sum(outside**2, axis=(1, 2)) / (4.0 * VISIBILITY_SCALE**2)
+    badness = np.minimum(visibility + penetration / CONTACT_SCALE + reach, MAX_BADNESS)
+    return np.minimum(error, MAX_IMAGE_ERROR), badness
+
+
+# --- the frozen data ---------------------------------------------------------------------------
+
+
+def test_task_interface(task: VisualServoing) -> None:
+    assert isinstance(task, Task)
+    assert (task.n_inputs, task.n_outputs, task.n_tasks) == (10, 3, N)
+    assert task.inputs.shape == task.test_inputs.shape == (N, 10)
+    assert task.features.shape == task.teach_features.shape == (N, 8)
+    assert task.depths.shape == (N,) and np.all(task.depths > task.contact_distance)
+    assert task.teach_poses.shape == (29, 4, 4)
+    assert np.bincount(task.pairing, minlength=29).min() >= 35
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        task.focal_length = 1.0  # type: ignore[misc]
+
+
+def test_inputs_are_image_error_then_diagonals(task: VisualServoing) -> None:
+    points = task.features.reshape(N, 4, 2)
+    np.testing.assert_array_equal(task.inputs[:, :8], task.teach_features - task.features)
+    np.testing.assert_allclose(
+        task.inputs[:, 8], np.linalg.norm(points[:, 0] - points[:, 2], axis=1)
+    )
+    np.testing.assert_allclose(
+        task.inputs[:, 9], np.linalg.norm(points[:, 1] - points[:, 3], axis=1)
+    )
+    # Start and teach images lie on the sensor.
+    for features in (task.features, task.teach_features, task.test.features):
+        assert np.all(np.abs(features.reshape(-1, 4, 2)) <= task.sensor / 2.0)
+
+
+def test_frozen_file_matches_checksum_and_regenerates_bit_identically() -> None:
+    stored = dict(np.load(default_path(), allow_pickle=False))
+    assert generate.checksum(stored) == EXPECTED_SHA256
+    regenerated = generate.generate()
+    assert sorted(stored) == sorted(generate.ARRAY_NAMES)
+    for name in generate.ARRAY_NAMES:
+        assert regenerated[name].dtype == stored[name].dtype, name
+        np.testing.assert_array_equal(regenerated[name], stored[name], strict=True, err_msg=name)
+    assert generate.checksum(regenerated) == EXPECTED_SHA256
+    other = generate.generate(dataclasses.replace(generate.Ranges(), seed=1))
+    assert generate.checksum(other) != EXPECTED_SHA256
+
+
+def test_load_errors_name_the_file_and_the_problem(tmp_path: Path) -> None:
+    missing = tmp_path / "nope.npz"
+    with pytest.raises(ValueError, match=r"nope\.npz does not exist"):
+        load_task(missing)
+    garbage = tmp_path / "garbage.npz"
+    garbage.write_bytes(b"not a zip file")
+    with pytest.raises(ValueError, match=r"garbage\.npz is not a readable npz"):
+        load_task(garbage)
+    arrays = generate.generate()
+    arrays["start_poses"] = arrays["start_poses"].copy()
+    arrays["start_poses"][0, 0, 3] += 1e-9
+    tampered = tmp_path / "tampered.npz"
+    np.savez(tampered, **arrays)
+    with pytest.raises(
+        ValueError, match=rf"tampered\.npz has checksum \w+, expected {EXPECTED_SHA256}"
+    ):
+        load_task(tampered)
+    assert load_task(tampered, expected_sha256=None).n_tasks == N
+    del arrays["pairing"]
+    incomplete = tmp_path / "incomplete.npz"
+    np.savez(incomplete, **arrays)
+    with pytest.raises(ValueError, match=r"incomplete\.npz lacks array\(s\) pairing"):
+        load_task(incomplete)
+
+
+# --- fitness semantics -------------------------------------------------------------------------
+
+
+def random_moves(rng: np.random.Generator, shape: tuple[int, ...], scale: float) -> np.ndarray:
+    return rng.normal(scale=scale, size=(*shape, N, 3))
+
+
+def test_fast_fitness_equals_projecting_every_marker(task: VisualServoing) -> None:
+    rng = np.random.default_rng(0)
+    for scale in (1.0, 30.0, 300.0, 3000.0):  # inside, off the sensor, into contact, out of reach
+        moves = random_moves(rng, (), scale)
+        for test in (False, True):
+            outcome = task.evaluate(moves, test)
+            error, badness = reference_outcome(task, moves, test)
+            np.testing.assert_allclose(outcome.image_error, error, rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose(outcome.badness, badness, rtol=1e-9, atol=1e-12)
+    assert np.mean(badness > 0) > 0.9  # the last scale exercised the badness terms
+
+
+def test_fitness_shapes_and_broadcasting(task: VisualServoing) -> None:
+    rng = np.random.default_rng(1)
+    batch = random_moves(rng, (2, 5), 20.0)
+    fitness = task.fitness(batch)
+    assert fitness.shape == (2, 5)
+    assert task.fitness(batch[1, 3]).shape == ()
+    assert fitness[1, 3] == task.fitness(batch[1, 3])
+    assert task.test_fitness(batch).shape == (2, 5)
+    assert np.all(fitness < 0.0)
+    before = batch.copy()
+    task.fitness(batch)
+    np.testing.assert_array_equal(batch, before)  # moves are not modified in place
+    for wrong in (np.zeros((N, 2)), np.zeros((N - 1, 3)), np.zeros(3)):
+        with pytest.raises(ValueError, match=r"moves must have shape \(\.\.\., 1023, 3\)"):
+            task.fitness(wrong)
+
+
+def test_random_and_non_finite_moves_give_finite_fitness(task: VisualServoing) -> None:
+    rng = np.random.default_rng(2)
+    worst = -np.sqrt(MAX_IMAGE_ERROR + MAX_BADNESS)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        moves = random_moves(rng, (17,), 1.0) * np.logspace(-3, 300, 17)[:, None, None]
+        moves[3, 10] = np.nan
+        moves[4, :, 2] = np.inf
+        moves[5] = -np.inf
+        moves[6, 0] = [np.nan, np.inf, -np.inf]
+        fitness = task.fitness(moves)
+        assert np.all(np.isfinite(fitness)) and np.all(fitness >= worst)
+        assert task.fitness(np.full((N, 3), np.nan)) == pytest.approx(worst)
+        outcome = task.evaluate(moves)
+        assert (
+            outcome.badness[3, 10] == MAX_BADNESS and outcome.image_error[3, 10] == MAX_IMAGE_ERROR
+        )
+        assert np.all(outcome.badness[4] == MAX_BADNESS)  # +inf forward: reach and contact
+        assert np.all(outcome.badness[5] == MAX_BADNESS)
+        assert np.all(outcome.badness <= MAX_BADNESS)
+
+
+def test_the_move_stops_at_contact(task: VisualServoing) -> None:
+    travel = task.depths - task.contact_distance
+    for factor in (1.0, 2.0, 50.0):
+        moves = np.zeros((N, 3))
+        moves[:, 2] = factor * travel
+        outcome = task.evaluate(moves)
+        # Straight towards the object: the camera ends at contact depth whatever the command.
+        scale = task.focal_length / task.contact_distance
+        size = np.sqrt(np.mean(np.sum(task.offsets**2, axis=1)))
+        assert np.all(outcome.image_error >= (scale - task.train.teach_scale) ** 2 * size**2 - 1e-9)
+        expected_contact = (factor - 1.0) * travel / CONTACT_SCALE
+        assert np.all(outcome.badness >= np.minimum(expected_contact, MAX_BADNESS) - 1e-9)
+
+
+@pytest.mark.parametrize("axis", [0, 1])
+def test_badness_is_continuous_at_the_sensor_edge(task: VisualServoing, axis: int) -> None:
+    # A lateral move that puts the extreme marker of task i exactly on the sensor edge, +- eps.
+    i = 0
+    depth, f = task.depths[i], task.focal_length
+    coords = task.features[i].reshape(4, 2)[:, axis]
+    # u = f (X - d) / Z: a move d shifts the image by -f d / Z (axis 0: u, axis 1: v).
+    d_edge = (coords.min() + task.sensor[axis] / 2.0) * depth / f
+    for eps in (1e-3, 1e-6):
+        moves = np.zeros((2, N, 3))
+        moves[:, i, axis] = d_edge + np.array([-eps, eps])
+        outcome = task.evaluate(moves)
+        assert outcome.badness[0, i] == 0.0 < outcome.badness[1, i] <= (f * eps / depth) ** 2
+        fitness = task.fitness(moves)
+        assert abs(fitness[1] - fitness[0]) < 10 * eps
+
+
+def test_fitness_is_continuous_at_contact(task: VisualServoing) -> None:
+    travel = task.depths - task.contact_distance
+    base = np.random.default_rng(3).normal(scale=5.0, size=(N, 3))
+    fitness = []
+    for eps in (-1e-6, 1e-6):
+        moves = base.copy()
+        moves[:, 2] = travel + eps
+        fitness.append(float(task.fitness(moves)))
+    assert abs(fitness[1] - fitness[0]) < 1e-5
+    assert np.all(task.evaluate(moves).badness > 0.0)  # every task now touches the object
+
+
+def test_cli_summary_and_json() -> None:
+    for flag in ("--summary", "--json"):
+        result = subprocess.run(
+            [sys.executable, "-m", "eant2.tasks.visual_servoing", flag],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        assert "jacobian" in result.stdout.lower() and "no_move" in result.stdout.replace(
+            "no movement", "no_move"
+        )
+    bad = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "eant2.tasks.visual_servoing",
+            "--summary",
+            "--data",
+            "/no/such.npz",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert bad.returncode == 2 and "/no/such.npz does not exist" in bad.stderr
+
+
+def test_summary_figures_are_consistent(task: VisualServoing) -> None:
+    figures = summarize(task)
+    assert figures.train.no_move == pytest.approx(float(task.fitness(np.zeros((N, 3)))))
+    assert figures.train.exact_move == pytest.approx(0.0, abs=1e-9)
