@@ -1,0 +1,35 @@
+# Primary config of `python -m pipelines.run` (README, "Running, sweeping, tracking").
+# Order matters: the algorithm's schema comes before its yaml, so unknown keys and wrong types in
+# conf/algorithm/<name>.yaml or on the command line fail at composition; the experiment preset
+# comes after the algorithm it adjusts; experiment/per_algorithm/<experiment>_<algorithm>.yaml
+# (optional) holds what a preset changes for one algorithm only (generations, CMA-ES limits, ...).
+defaults:
+  - schema
+  - _self_
+  - task: visual_servoing
+  - tracking: local
+  - schema/algorithm@algorithm: ${algorithm}
+  - algorithm: eant2
+  - experiment: quick
+  - optional experiment/per_algorithm@algorithm: ${experiment}_${algorithm}
+
+seed: 0
+resume: false
+run_id: null
+save_seconds: 5.0
+progress_seconds: 1.0
+
+hydra:
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [resume, run_id, hydra.launcher.n_jobs, tracking.uri, progress_seconds]
+  run:
+    dir: outputs/${tracking.experiment_name}/${algorithm.name}/seed${seed}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/${tracking.experiment_name}/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.override_dirname}
+  callbacks:
+    tracking:
+      _target_: pipelines.callbacks.TrackingCallback

@@ -1,0 +1,10 @@
+# @package _global_
+# A scaled-down reproduction: the whole `make reproduce` sweep (4 algorithms x 3 seeds) takes
+# about 10 minutes on 2 cores. Per-algorithm sizes: experiment/per_algorithm/quick_<algorithm>.yaml.
+tracking:
+  experiment_name: quick
+hydra:
+  sweeper:
+    params:
+      algorithm: eant2,neat,jacobian,no_move
+      seed: range(3)

@@ -1,0 +1,85 @@
+"""The Hydra callback that makes a sweep one tracked unit (issue 6, item 3).
+
+``on_multirun_start`` runs in the launching process before any job starts: it creates (or
+migrates) the MLflow store and the experiment once, so parallel jobs never race on a fresh
+SQLite store, opens the sweep's parent run and writes its id to ``<sweep dir>/mlflow_parent.json``
+(every job reads it there and tags its run ``mlflow.parentRunId``: this works for any launcher,
+basic, joblib or a cluster's). It also sets one BLAS thread for the jobs' processes.
+``on_multirun_end`` ends the parent run: FINISHED when every child finished, else FAILED.
+
+Configured in ``conf/config.yaml``: ``hydra.callbacks.tracking._target_``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from pathlib import Path
+from typing import Any
+
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig
+
+from pipelines.tracking import PARENT_FILE, Retry, git_commit, prepare_store
+
+log = logging.getLogger(__name__)
+
+#: Environment variables that limit BLAS/OpenMP pools; inherited by launcher worker processes.
+BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _sweep_dir(config: DictConfig) -> Path:
+    return Path(str(config.hydra.sweep.dir))
+
+
+class TrackingCallback(Callback):
+    """Store created once, one parent run per sweep (see the module docstring)."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        for name in BLAS_THREADS:
+            os.environ.setdefault(name, "1")
+        tracking = config.tracking
+        retry = Retry(tracking.retries, tracking.retry_seconds)
+        client, experiment_id = prepare_store(
+            tracking.uri, tracking.experiment_name, tracking.artifact_location, retry
+        )
+        sweep_dir = _sweep_dir(config)
+        sweep_dir.mkdir(parents=True, exist_ok=True)
+        path = sweep_dir / PARENT_FILE
+        if path.is_file():  # a resumed sweep reuses its parent
+            run_id = json.loads(path.read_text())["run_id"]
+            retry(lambda: client.update_run(run_id, status="RUNNING"), "reopening the parent")
+        else:
+            overrides = " ".join(config.hydra.overrides.task)
+            tags = {
+                "mlflow.runName": f"sweep {sweep_dir.name}",
+                "sweep": "true",
+                "sweep_dir": str(sweep_dir.resolve()),
+                "sweep_overrides": overrides[:5000],
+                "git_commit": git_commit(Path(__file__).resolve().parent.parent),
+            }
+            run = retry(lambda: client.create_run(experiment_id, tags=tags), "creating the parent")
+            run_id = run.info.run_id
+            path.write_text(json.dumps({"run_id": run_id, "tracking_uri": tracking.uri}) + "\n")
+        log.info("sweep parent run %s in %s (%s)", run_id, tracking.experiment_name, tracking.uri)
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        path = _sweep_dir(config) / PARENT_FILE
+        if not path.is_file():
+            return
+        tracking = config.tracking
+        retry = Retry(tracking.retries, tracking.retry_seconds)
+        client, _ = prepare_store(
+            tracking.uri, tracking.experiment_name, tracking.artifact_location, retry
+        )
+        run_id = json.loads(path.read_text())["run_id"]
+        experiments = [e.experiment_id for e in client.search_experiments()]
+        children = retry(
+            lambda: client.search_runs(experiments, f"tags.mlflow.parentRunId = '{run_id}'"),
+            "listing the children",
+        )
+        done = all(child.info.status == "FINISHED" for child in children)
+        status = "FINISHED" if children and done else "FAILED"
+        retry(lambda: client.set_terminated(run_id, status), "ending the parent")
+        log.info("sweep parent run %s %s (%d children)", run_id, status, len(children))

@@ -1,0 +1,198 @@
+"""Config schemas in Hydra's ConfigStore, and the checks a config passes before any work.
+
+DESIGN.md, "Configuration": every group is checked against a dataclass schema, so unknown keys and
+wrong types fail at composition; values are checked by the algorithm's params dataclass
+(``__post_init__``) before a task is built or an MLflow run is created.
+
+Schemas:
+
+- ``schema`` (the primary config): ``seed: int`` (never null), ``resume``, the loop settings and
+  the typed groups ``task`` and ``tracking``.
+- ``schema/algorithm/<name>``: derived from the params dataclass of every registered algorithm:
+  ``name: str``, ``generations: int`` plus exactly the params fields (same types and defaults).
+  ``config.yaml`` puts it under ``algorithm`` *before* ``algorithm/<name>.yaml`` through an
+  interpolated defaults entry (``- schema/algorithm@algorithm: ${algorithm}``), so the algorithm
+  owners' yaml stays plain (name, generations, params) and is still type-checked.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from eant2.protocol import Entry, Registry
+
+#: The Hydra config directory (``conf/`` at the repository root).
+CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+
+
+@dataclass
+class TaskConfig:
+    """``task/<name>``: the loader of the benchmark, and its data file (``None``: the packaged one).
+
+    ``_target_`` is called as ``_target_()`` or ``_target_(path)`` and returns a ``Task``.
+    """
+
+    _target_: str = "eant2.tasks.visual_servoing.load_task"
+    path: str | None = None
+
+
+@dataclass
+class TrackingConfig:
+    """``tracking/{local,server}``: where runs go and how metrics are written (DESIGN, Tracking).
+
+    ``uri``: MLflow tracking URI (``sqlite:///mlflow.db`` is relative to the working directory);
+    ``experiment_name``: MLflow experiment (the experiment presets set their own name);
+    ``artifact_location``: artifact root of a *new* experiment (``None``: next to a SQLite store,
+    ``mlartifacts/``; the server's own for ``http`` URIs); ``retries``: attempts for a store
+    call that fails with "database is locked" or a dropped connection, with exponential backoff
+    from ``retry_seconds``.
+    """
+
+    uri: str = "sqlite:///mlflow.db"
+    experiment_name: str = "default"
+    artifact_location: str | None = None
+    retries: int = 8
+    retry_seconds: float = 0.2
+
+
+@dataclass
+class Config:
+    """The primary config: one run of one algorithm on one task with one seed.
+
+    ``resume``: continue the run of this output directory (``hydra.run.dir``) or of ``run_id``;
+    ``save_seconds``: the checkpoint is written and the buffered metrics flushed at least this
+    often (every generation when generations are slower), at the end and on interruption;
+    ``progress_seconds``: at most one console line per this many seconds.
+    """
+
+    seed: int = 0
+    resume: bool = False
+    run_id: str | None = None
+    save_seconds: float = 5.0
+    progress_seconds: float = 1.0
+    task: TaskConfig = field(default_factory=TaskConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    algorithm: Any = MISSING
+
+
+class ConfigError(ValueError):
+    """A config value a user can set is bad; the message is one line naming it."""
+
+
+_OMEGACONF_TYPES: tuple[Any, ...] = (int, float, bool, str)
+
+
+def _schema_type(tp: Any) -> Any:
+    """The OmegaConf-checkable form of a params field type; ``Any`` where OmegaConf has none.
+
+    Values of ``Any`` fields are still checked by the params' ``__post_init__``.
+    """
+    if tp in _OMEGACONF_TYPES:
+        return tp
+    args = typing.get_args(tp)
+    if typing.get_origin(tp) in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+        rest = [a for a in args if a is not type(None)]
+        if len(rest) == 1 and rest[0] in _OMEGACONF_TYPES and type(None) in args:
+            return rest[0] | None
+    return Any
+
+
+def algorithm_schema(entry: Entry[Any]) -> type:
+    """``<Name>Config``: ``name``, ``generations`` and the params fields of ``entry``.
+
+    Types come from ``typing.get_type_hints`` (params modules may use postponed annotations);
+    defaults are the params defaults (the paper's values).
+    """
+    hints = typing.get_type_hints(entry.params)
+    fields: list[tuple[str, Any, Any]] = [
+        ("name", str, field(default=entry.name)),
+        ("generations", int, field(default=1)),
+    ]
+    for f in dataclasses.fields(entry.params):
+        if f.default is not dataclasses.MISSING:
+            spec = field(default=f.default)
+        elif f.default_factory is not dataclasses.MISSING:
+            spec = field(default_factory=f.default_factory)
+        else:
+            spec = field(default=MISSING)
+        fields.append((f.name, _schema_type(hints[f.name]), spec))
+    cls_name = "".join(part.capitalize() for part in entry.name.split("_")) + "Config"
+    return dataclasses.make_dataclass(cls_name, fields)
+
+
+def register_schemas(registry: Registry) -> None:
+    """Store ``schema`` and ``schema/algorithm/<name>`` for every algorithm of ``registry``."""
+    store = ConfigStore.instance()
+    store.store(name="schema", node=Config)
+    for name, entry in registry.items().items():
+        store.store(group="schema/algorithm", name=name, node=algorithm_schema(entry))
+
+
+def available_algorithms(registry: Registry) -> list[str]:
+    """Registered algorithms that also have ``conf/algorithm/<name>.yaml`` (sweepable now)."""
+    return [name for name in registry if (CONF_DIR / "algorithm" / f"{name}.yaml").is_file()]
+
+
+def as_dict(node: DictConfig) -> dict[str, Any]:
+    """``node`` resolved into plain Python containers."""
+    values = OmegaConf.to_container(node, resolve=True)
+    if not isinstance(values, dict):
+        raise TypeError(f"expected a mapping, got {type(values).__name__}")
+    return {str(k): v for k, v in values.items()}
+
+
+def algorithm_values(cfg: DictConfig) -> dict[str, Any]:
+    """The params fields of ``cfg.algorithm`` (everything but ``name`` and ``generations``)."""
+    return {k: v for k, v in as_dict(cfg.algorithm).items() if k not in ("name", "generations")}
+
+
+def _names(cls: Any) -> list[str]:
+    return [f.name for f in dataclasses.fields(cls)]
+
+
+def _check_keys(node: DictConfig, allowed: list[str], prefix: str) -> None:
+    """Keys added with ``+key=value`` bypass the schema; refuse them here."""
+    unknown = [str(key) for key in node.keys() if key not in allowed and key != "hydra"]
+    if unknown:
+        raise ConfigError(f"{prefix}{unknown[0]}: unknown key; allowed: {', '.join(allowed)}")
+
+
+def validate(cfg: DictConfig, registry: Registry) -> Any:
+    """Check what composition cannot: returns the algorithm's params instance.
+
+    Raises ``ConfigError`` (one line) for an unregistered algorithm, a value its params refuse,
+    ``generations < 1`` or a task data file that does not exist.
+    """
+    name = cfg.algorithm.name
+    if name not in registry:
+        raise ConfigError(
+            f"algorithm.name={name!r} is not a registered algorithm; allowed: "
+            + ", ".join(registry)
+        )
+    generations = cfg.algorithm.generations
+    if generations < 1:
+        raise ConfigError(f"algorithm.generations={generations}: must be an integer >= 1")
+    for key in ("save_seconds", "progress_seconds"):
+        if not cfg[key] >= 0:
+            raise ConfigError(f"{key}={cfg[key]}: must be a number >= 0")
+    if cfg.tracking.retries < 1:
+        raise ConfigError(f"tracking.retries={cfg.tracking.retries}: must be an integer >= 1")
+    if cfg.task.path is not None and not Path(cfg.task.path).is_file():
+        raise ConfigError(f"task.path={cfg.task.path!r}: no such file")
+    entry = registry[name]
+    _check_keys(cfg, _names(Config), "")
+    _check_keys(cfg.task, _names(TaskConfig), "task.")
+    _check_keys(cfg.tracking, _names(TrackingConfig), "tracking.")
+    _check_keys(cfg.algorithm, ["name", "generations", *_names(entry.params)], "algorithm.")
+    try:
+        return entry.params(**algorithm_values(cfg))
+    except (ValueError, TypeError) as exc:
+        line = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ConfigError(f"algorithm {name!r}: {line}") from None

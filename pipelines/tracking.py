@@ -1,0 +1,258 @@
+"""MLflow tracking: one store created before jobs start, retried calls, buffered metric batches.
+
+DESIGN.md, "Tracking". Two known traps are designed out here:
+
+1. Several jobs opening a *fresh* SQLite store at once race on creating its tables and all but one
+   crash. ``prepare_store`` creates (or migrates) the store and the experiment once, in the sweep's
+   parent process (``pipelines.callbacks``) or in a single run, before any job opens it.
+2. One ``log_metrics`` call costs milliseconds. ``MetricLogger`` buffers per-generation metrics
+   with explicit steps (step = generation) and writes them with ``MlflowClient.log_batch`` in
+   chunks of at most 1000 (MLflow's per-request limit), when the pipeline saves (checkpoint +
+   flush), at the end and on interruption. Steps already in the store (a resumed run) are skipped,
+   so a history never holds a step twice.
+
+Transient store errors ("database is locked", a busy or restarting server) are retried with
+exponential backoff (``retrying``); anything else propagates at once.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from functools import partial
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+from mlflow import MlflowClient
+from mlflow.entities import Metric, Param
+from mlflow.exceptions import MlflowException
+
+log = logging.getLogger(__name__)
+
+T = TypeVar("T")
+
+#: MLflow accepts at most 1000 metrics per ``log_batch`` request.
+MAX_BATCH = 1000
+
+_TRANSIENT = (
+    "database is locked",
+    "database table is locked",
+    "temporarily_unavailable",
+    "connection refused",
+    "connection reset",
+    "max retries exceeded",
+    "503",
+)
+
+
+def is_transient(exc: BaseException) -> bool:
+    """True for errors worth retrying: a locked SQLite store, an unavailable server."""
+    if isinstance(exc, MlflowException) and exc.error_code == "TEMPORARILY_UNAVAILABLE":
+        return True
+    text = f"{type(exc).__name__} {exc}".lower()
+    return any(marker in text for marker in _TRANSIENT)
+
+
+@dataclass(frozen=True)
+class Retry:
+    """``attempts`` tries in all, sleeping ``base_seconds * 2**k`` (capped at 10 s) between."""
+
+    attempts: int = 8
+    base_seconds: float = 0.2
+
+    def __call__(self, call: Callable[[], T], what: str) -> T:
+        for attempt in range(1, self.attempts + 1):
+            try:
+                return call()
+            except Exception as exc:
+                if attempt == self.attempts or not is_transient(exc):
+                    raise
+                delay = min(10.0, self.base_seconds * 2 ** (attempt - 1))
+                log.warning(
+                    "%s: %s; retry %d/%d in %.1fs", what, exc, attempt, self.attempts, delay
+                )
+                time.sleep(delay)
+        raise AssertionError("unreachable")
+
+
+def sqlite_path(uri: str) -> Path | None:
+    """The database file of a ``sqlite:///`` URI (relative to the working directory), else None."""
+    if not uri.startswith("sqlite:///"):
+        return None
+    return Path(uri.removeprefix("sqlite:///")).resolve()
+
+
+def default_artifact_location(uri: str, experiment_name: str) -> str | None:
+    """Artifacts of a SQLite store live next to it, in ``mlartifacts/<experiment>``."""
+    db = sqlite_path(uri)
+    return None if db is None else (db.parent / "mlartifacts" / experiment_name).as_uri()
+
+
+def _open_store(uri: str) -> MlflowClient:
+    """A client whose store is open: a fresh SQLite store gets its tables, an old one migrated."""
+    client = MlflowClient(tracking_uri=uri)
+    try:
+        client.search_experiments(max_results=1)
+    except MlflowException as exc:
+        if "out-of-date database schema" not in str(exc):
+            raise
+        log.warning("migrating the MLflow store at %s (mlflow db upgrade)", uri)
+        subprocess.run([sys.executable, "-m", "mlflow", "db", "upgrade", uri], check=True)
+        client = MlflowClient(tracking_uri=uri)
+        client.search_experiments(max_results=1)
+    return client
+
+
+def prepare_store(
+    uri: str, experiment_name: str, artifact_location: str | None, retry: Retry
+) -> tuple[MlflowClient, str]:
+    """Open (create/migrate) the store and get or create the experiment; returns its id.
+
+    Call it once before parallel jobs start; the jobs then find both.
+    """
+    db = sqlite_path(uri)
+    if db is not None:
+        db.parent.mkdir(parents=True, exist_ok=True)
+    client = retry(lambda: _open_store(uri), f"opening the MLflow store {uri}")
+
+    def get_or_create() -> str:
+        found = client.get_experiment_by_name(experiment_name)
+        if found is not None:
+            return str(found.experiment_id)
+        location = artifact_location or default_artifact_location(uri, experiment_name)
+        try:
+            return str(client.create_experiment(experiment_name, artifact_location=location))
+        except MlflowException as exc:  # created by a concurrent job in the meantime
+            found = client.get_experiment_by_name(experiment_name)
+            if found is None:
+                raise exc from None
+            return str(found.experiment_id)
+
+    return client, retry(get_or_create, f"creating MLflow experiment {experiment_name!r}")
+
+
+def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, str]:
+    """``{"algorithm": {"sigma": 1}}`` -> ``{"algorithm.sigma": "1"}`` (MLflow params)."""
+    flat: dict[str, str] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            flat.update(flatten(value, prefix=f"{name}."))
+        else:
+            flat[name] = str(value)
+    return flat
+
+
+def logged_steps(client: MlflowClient, run_id: str, retry: Retry) -> dict[str, set[int]]:
+    """Steps already in the store for every metric of ``run_id`` (used when resuming)."""
+    run = retry(lambda: client.get_run(run_id), f"reading run {run_id}")
+    steps: dict[str, set[int]] = {}
+    for key in run.data.metrics:
+        history = retry(partial(client.get_metric_history, run_id, key), f"history {key}")
+        steps[key] = {m.step for m in history}
+    return steps
+
+
+#: A buffered metric point: (key, value, timestamp in ms, step). Picklable, for checkpoints.
+Point = tuple[str, float, int, int]
+
+
+@dataclass
+class MetricLogger:
+    """Buffers ``(key, value, timestamp_ms, step)`` points; ``flush`` writes them in batches.
+
+    ``skip``: steps already in the store per key (``logged_steps``); such points are dropped, so
+    re-logging after a resume cannot duplicate a step. ``write_seconds`` accumulates the time
+    spent writing (the logging overhead).
+    """
+
+    client: MlflowClient
+    run_id: str
+    retry: Retry = field(default_factory=Retry)
+    skip: dict[str, set[int]] = field(default_factory=dict)
+    buffer: list[Point] = field(default_factory=list)
+    write_seconds: float = 0.0
+
+    def log(self, step: int, metrics: Mapping[str, float], timestamp_ms: int | None = None) -> None:
+        """Buffer one generation's metrics (step = generation, 0-based)."""
+        stamp = int(time.time() * 1000) if timestamp_ms is None else timestamp_ms
+        self.extend((key, float(value), stamp, step) for key, value in metrics.items())
+
+    def extend(self, points: Iterable[Point]) -> None:
+        """Buffer points (e.g. the unflushed ones a checkpoint carried), minus skipped steps."""
+        for point in points:
+            if point[3] not in self.skip.get(point[0], ()):
+                self.buffer.append(point)
+
+    def flush(self) -> None:
+        """Write every buffered point, ``MAX_BATCH`` at a time; on error the rest stays buffered."""
+        start = time.perf_counter()
+        try:
+            while self.buffer:
+                chunk = self.buffer[:MAX_BATCH]
+                metrics = [Metric(key, value, stamp, step) for key, value, stamp, step in chunk]
+                self.retry(
+                    partial(self.client.log_batch, self.run_id, metrics=metrics),
+                    f"logging {len(metrics)} metrics to run {self.run_id}",
+                )
+                del self.buffer[: len(chunk)]
+        finally:
+            self.write_seconds += time.perf_counter() - start
+
+
+#: File in a sweep directory naming the sweep's parent run (written by the Hydra callback).
+PARENT_FILE = "mlflow_parent.json"
+
+
+def parent_run_id(sweep_dir: Path) -> str | None:
+    """The parent run of the sweep in ``sweep_dir`` (None outside a tracked sweep)."""
+    path = sweep_dir / PARENT_FILE
+    return str(json.loads(path.read_text())["run_id"]) if path.is_file() else None
+
+
+def git_commit(repo: Path) -> str:
+    """``HEAD`` of the checkout (suffix ``-dirty`` with uncommitted changes), or ``unknown``."""
+    git = ["git", "-C", str(repo)]
+    try:
+        head = subprocess.run(
+            [*git, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10
+        )
+        dirty = subprocess.run(
+            [*git, "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+    except (OSError, subprocess.TimeoutExpired):
+        return "unknown"
+    if head.returncode != 0:
+        return "unknown"
+    return head.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+
+
+def create_run(
+    client: MlflowClient,
+    experiment_id: str,
+    tags: Mapping[str, str],
+    parent_id: str | None,
+    config: Mapping[str, Any],
+    retry: Retry,
+) -> str:
+    """A new RUNNING run: tags (and ``mlflow.parentRunId``), params = the flattened resolved
+    config (``hydra`` excluded), the resolved config as artifact ``config.yaml``."""
+    all_tags = dict(tags) | ({"mlflow.parentRunId": parent_id} if parent_id else {})
+    run = retry(lambda: client.create_run(experiment_id, tags=all_tags), "creating the run")
+    run_id = str(run.info.run_id)
+    params = [Param(k, v) for k, v in flatten(config).items()]
+    for i in range(0, len(params), 100):  # MLflow: at most 100 params per request
+        chunk = params[i : i + 100]
+        retry(partial(client.log_batch, run_id, params=chunk), "logging params")
+    text = yaml.safe_dump(dict(config), sort_keys=False)
+    retry(lambda: client.log_text(run_id, text, "config.yaml"), "logging config.yaml")
+    return run_id

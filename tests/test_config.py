@@ -1,0 +1,274 @@
+"""Every config group and experiment composes; bad overrides fail with one line, before any run.
+
+Composition uses the real ``conf/`` through Hydra's compose API. Algorithms that have landed
+(``eant2.protocol.load_all``, each with its ``conf/algorithm/<name>.yaml``) are all covered; a
+test-only algorithm ``toy`` (its own registry in this process, a separate search path for its
+yaml) covers the machinery whatever has landed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import os
+import subprocess
+import sys
+import textwrap
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import ConfigCompositionException
+from omegaconf import DictConfig, OmegaConf
+
+from eant2.protocol import ALGORITHMS, Registry, load_all
+from pipelines.cli import check
+from pipelines.config import (
+    CONF_DIR,
+    ConfigError,
+    algorithm_schema,
+    available_algorithms,
+    register_schemas,
+    validate,
+)
+
+TOY_MODULE = '''
+"""A test-only algorithm: fitness -1/(generation+1), for config and pipeline tests."""
+import dataclasses
+import numpy as np
+
+@dataclasses.dataclass(frozen=True)
+class ToyParams:
+    scale: float = 1.0
+    population_size: int = 4
+
+    def __post_init__(self) -> None:
+        if not self.scale > 0:
+            raise ValueError(f"scale={self.scale}: must be > 0")
+        if self.population_size < 1:
+            raise ValueError(f"population_size={self.population_size}: must be an integer >= 1")
+
+class Toy:
+    def __init__(self, params: ToyParams) -> None:
+        self.params = params
+
+    def init(self, task, rng):
+        return (0, float(rng.normal()))
+
+    def step(self, state):
+        k, x = state
+        return (k + 1, x), {"best_fitness": -self.params.scale / (k + 1), "best_size": 3.0,
+                            "mean_fitness": -2.0 / (k + 1), "best_hidden": 0.0,
+                            "test_fitness": -1.1 / (k + 1), "evaluations": 4.0 * (k + 1)}
+
+    def best(self, state):
+        return lambda x: np.zeros((len(x), 3))
+
+    def controller_artifact(self, state):
+        return {"toy.json": {"generation": state[0], "x": state[1]}}
+
+class ToyTask:
+    n_inputs, n_outputs = 10, 3
+    inputs = test_inputs = np.zeros((4, 10))
+
+    def fitness(self, moves):
+        return -np.abs(moves).sum(axis=(-1, -2))
+
+    test_fitness = fitness
+
+def load_task(path=None):
+    return ToyTask()
+'''
+
+TOY_YAML = "name: toy\ngenerations: 3\nscale: 1.0\npopulation_size: 4\n"
+
+EXPERIMENTS = sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml"))
+
+
+def toy_search_path(root: Path, register_in: Registry | None = None) -> list[str]:
+    """Write ``toy_algorithm.py`` and ``algorithm/toy.yaml`` under ``root``; the overrides to use
+    them. With ``register_in``, also register ``toy`` there (in-process tests)."""
+    (root / "algorithm").mkdir(parents=True, exist_ok=True)
+    (root / "algorithm" / "toy.yaml").write_text(TOY_YAML)
+    (root / "toy_algorithm.py").write_text(textwrap.dedent(TOY_MODULE))
+    if register_in is not None and "toy" not in register_in:
+        spec = importlib.util.spec_from_file_location("toy_algorithm", root / "toy_algorithm.py")
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        register_in.register("toy", module.ToyParams)(module.Toy)
+    return [
+        f"hydra.searchpath=[file://{root}]",
+        "algorithm=toy",
+        "task._target_=toy_algorithm.load_task",
+    ]
+
+
+@pytest.fixture(scope="module")
+def registry(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Registry]:
+    """The project's algorithms plus ``toy``, schemas in the ConfigStore."""
+    reg = Registry()
+    for name, entry in load_all().items().items():
+        reg.register(name, entry.params)(entry.factory)
+    root = tmp_path_factory.mktemp("toyconf")
+    toy_search_path(root, register_in=reg)
+    register_schemas(reg)
+    reg.toy_root = root  # type: ignore[attr-defined]
+    yield reg
+
+
+def _compose(overrides: list[str]) -> DictConfig:
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        return compose("config", overrides=overrides, return_hydra_config=True)
+
+
+def _toy(registry: Registry) -> list[str]:
+    return toy_search_path(registry.toy_root)  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize("experiment", EXPERIMENTS)
+def test_every_algorithm_and_experiment_composes_and_builds(
+    registry: Registry, experiment: str
+) -> None:
+    names = ["toy", *available_algorithms(ALGORITHMS)]
+    for name in names:
+        extra = _toy(registry) if name == "toy" else []
+        cfg = _compose([*extra, f"algorithm={name}", f"experiment={experiment}"])
+        params = validate(cfg, registry)
+        assert cfg.algorithm.name == name and isinstance(cfg.seed, int)
+        assert cfg.algorithm.generations >= 1
+        assert cfg.tracking.experiment_name == experiment
+        assert type(params) is registry[name].params
+        algorithm = registry[name].factory(params)
+        assert callable(algorithm.step)
+
+
+@pytest.mark.parametrize("group", ["task", "tracking"])
+def test_every_group_option_composes(registry: Registry, group: str) -> None:
+    for option in sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml")):
+        cfg = _compose([*_toy(registry), f"{group}={option}"])
+        validate(cfg, registry)
+        assert OmegaConf.is_config(cfg[group])
+
+
+def test_task_instantiates(registry: Registry) -> None:
+    pytest.importorskip("eant2.tasks.visual_servoing")
+    from pipelines.run import load_task
+
+    task = load_task(_compose(_toy(registry)[:2]))
+    assert (task.n_inputs, task.n_outputs) == (10, 3)
+
+
+def test_schema_is_the_params_dataclass_plus_name_and_generations(registry: Registry) -> None:
+    for name, entry in registry.items().items():
+        schema = algorithm_schema(entry)
+        fields = {f.name: f for f in dataclasses.fields(schema)}
+        params = {f.name: f for f in dataclasses.fields(entry.params)}
+        assert list(fields) == ["name", "generations", *params]
+        assert fields["name"].default == name
+        for key, f in params.items():
+            if f.default is not dataclasses.MISSING:
+                assert fields[key].default == f.default
+
+
+def test_algorithm_yaml_holds_exactly_the_schema_fields(registry: Registry) -> None:
+    for name in available_algorithms(ALGORITHMS):
+        raw = OmegaConf.load(CONF_DIR / "algorithm" / f"{name}.yaml")
+        expected = {"name", "generations"} | {
+            f.name for f in dataclasses.fields(registry[name].params)
+        }
+        assert set(raw.keys()) - {"defaults"} == expected, name
+
+
+@pytest.mark.parametrize(
+    "override",
+    ["algorithm.scale=abc", "algorithm.bogus=1", "seed=abc", "seed=null", "tracking.nope=1"],
+)
+def test_wrong_types_and_unknown_keys_fail_at_composition(
+    registry: Registry, override: str
+) -> None:
+    with pytest.raises(ConfigCompositionException):
+        _compose([*_toy(registry), override])
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("algorithm.scale=-3", r"algorithm 'toy': scale=-3.0: must be > 0"),
+        ("algorithm.population_size=-3", r"population_size=-3: must be an integer >= 1"),
+        ("algorithm.generations=0", r"algorithm.generations=0: must be an integer >= 1"),
+        ("+algorithm.extra=1", r"algorithm.extra: unknown key; allowed: name, generations"),
+        ("+extra=1", r"^extra: unknown key; allowed: "),
+        ("task.path=/no/such/file.npz", r"task.path='/no/such/file.npz': no such file"),
+    ],
+)
+def test_bad_values_fail_validation_with_one_line(
+    registry: Registry, override: str, message: str
+) -> None:
+    cfg = _compose([*_toy(registry), override])
+    with pytest.raises(ConfigError, match=message) as info:
+        validate(cfg, registry)
+    assert "\n" not in str(info.value)
+
+
+def test_check_expands_a_sweep_and_finds_the_bad_job(registry: Registry) -> None:
+    toy = _toy(registry)
+    assert check(["-m", *toy, "seed=0,1,2", "algorithm.scale=1,2"], registry) == 6
+    with pytest.raises(ConfigError, match=r"scale=-1\.0: must be > 0"):
+        check(["-m", *toy, "seed=0,1", "algorithm.scale=1,-1"], registry)
+    with pytest.raises(ConfigError, match="is a sweep: add -m"):
+        check([*toy, "seed=0,1"], registry)
+    # the experiment's own sweep (hydra.sweeper.params) counts too
+    assert check(["-m", *toy, "experiment=paper"], registry) == 5
+
+
+def _run_cli(tmp_path: Path, *overrides: str) -> subprocess.CompletedProcess[str]:
+    toy = toy_search_path(tmp_path / "conf")
+    env = os.environ | {"PYTHONPATH": str(tmp_path / "conf")}
+    env.pop("HYDRA_FULL_ERROR", None)
+    flags = [o for o in overrides if o.startswith("-")]
+    rest = [o for o in overrides if not o.startswith("-")]
+    code = (
+        "import toy_algorithm as t; from eant2.protocol import ALGORITHMS; "
+        "ALGORITHMS.register('toy', t.ToyParams)(t.Toy); from pipelines.run import main; main()"
+    )
+    return subprocess.run(
+        [sys.executable, "-c", code, *flags, *toy, "experiment=smoke", *rest],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (["algorithm=nope"], "error: algorithm=nope: no such algorithm; allowed: "),
+        (["algorithm.population_size=-3"], "population_size=-3: must be an integer >= 1"),
+        (["seed=abc"], "error: seed=abc: Value 'abc' of type 'str' could not be converted to"),
+        (["algorithm.bogus=1"], "error: algorithm.bogus: unknown key; allowed: name, generations"),
+        (["experiment=nope"], "error: experiment=nope: no such experiment; allowed: paper, quick"),
+        (["-m", "seed=0,1", "algorithm.scale=-1,1"], "scale=-1.0: must be > 0"),
+    ],
+)
+def test_bad_override_exits_2_with_one_line_and_creates_nothing(
+    tmp_path: Path, overrides: list[str], message: str
+) -> None:
+    result = _run_cli(tmp_path, *overrides)
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], result.stderr
+    if overrides == ["algorithm=nope"]:
+        assert "toy" in lines[0].split("allowed: ")[1].split(", ")
+    assert not (tmp_path / "mlflow.db").exists()
+    assert not (tmp_path / "outputs").exists() and not (tmp_path / "multirun").exists()
+
+
+def test_good_override_runs_the_toy(tmp_path: Path) -> None:
+    result = _run_cli(tmp_path, "seed=3", "algorithm.generations=2")
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "mlflow.db").exists()
+    assert "gen 2/2" in result.stdout
