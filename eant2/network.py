@@ -38,6 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from eant2.activations import activate, reference
 from eant2.genes import BIAS, FORWARD, INPUT, NEURON, RECURRENT
 from eant2.genome import Genome
+from eant2.inputs import InputBasis, input_basis, plain_basis
 
 __all__ = ["Network", "compile", "reference_forward", "reference_sequence"]
 
@@ -143,6 +144,7 @@ class Network:
     levels: tuple[_Level, ...]
     root_index: NDArray[np.intp]  # (n_outputs,) neuron index of each output root
     root_gene: NDArray[np.intp]  # (n_outputs,) gene position of each output root
+    root_slice: slice | None  # root_index as a slice, when it is a contiguous range
     recurrent_sources: NDArray[np.intp]  # neuron indices read by recurrent jumpers
     recurrent_slots: slice  # (n_neurons, len(recurrent_sources)) coefficients
     unit_slots: NDArray[np.intp]  # the unit blocks of the levels (constant 1.0)
@@ -152,28 +154,34 @@ class Network:
 
         ``W (lam, n_weights) -> (lam, N, n_out)``; ``W (n_weights,) -> (N, n_out)``.
         One step from the zero recurrent state. Non-finite W or X propagate to the outputs.
+        The result is a transposed view of a ``(..., n_out, N)`` array: each output is
+        contiguous, as ``task.fitness`` reads them.
         """
-        return self.forward_sequence(W, np.asarray(X, dtype=np.float64)[None])[..., 0, :, :]
+        x = _check_inputs(self.n_inputs, X, ndim=2)
+        return self._run(W, [input_basis(x)])[..., 0, :, :]
 
     def forward_sequence(self, W: ArrayLike, X: ArrayLike) -> FloatArray:
         """Outputs ``(..., T, N, n_out)`` over an episode ``X (T, N, n_in)``.
 
-        Recurrent jumpers read the previous step's outputs, 0 at the first step. The result is
-        a transposed view of a ``(..., T, n_out, N)`` array: each output is contiguous.
+        Recurrent jumpers read the previous step's outputs, 0 at the first step.
         """
+        x = _check_inputs(self.n_inputs, X, ndim=3)
+        return self._run(W, [plain_basis(step) for step in x])
+
+    def _run(self, W: ArrayLike, steps: list[InputBasis]) -> FloatArray:
         weights, batch = self._weights(W)
-        X = _check_inputs(self.n_inputs, X, ndim=3)
-        lam, (steps, n, _) = weights.shape[0], X.shape
+        lam, n = weights.shape[0], steps[0].x.shape[0]
         coef = self.coefficients(weights)
         root_weights = weights[:, self.root_gene, None]  # (lam, n_out, 1)
-        out = np.empty((lam, steps, self.n_outputs, n))
+        out = np.empty((lam, len(steps), self.n_outputs, n))
         previous: FloatArray | None = None
-        for t in range(steps):
-            values = self._step(coef, X[t], previous)
-            np.multiply(values[:, self.root_index], root_weights, out=out[:, t])
+        for t, basis in enumerate(steps):
+            values = self._step(coef, basis, previous)
+            roots = values[:, self.root_slice] if self.root_slice else values[:, self.root_index]
+            np.multiply(roots, root_weights, out=out[:, t])
             if self.recurrent_sources.size:
                 previous = values[:, self.recurrent_sources]
-        return np.swapaxes(out.reshape(*batch, steps, self.n_outputs, n), -1, -2)
+        return np.swapaxes(out.reshape(*batch, len(steps), self.n_outputs, n), -1, -2)
 
     def coefficients(self, weights: FloatArray) -> FloatArray:
         """Weights ``(lam, n_weights)`` -> coefficient slots ``(lam, n_slots)``."""
@@ -183,14 +191,16 @@ class Network:
         coef[:, self.slots] = np.add.reduceat(gathered, self.slot_starts, axis=1)
         return coef
 
-    def _step(self, coef: FloatArray, x: FloatArray, previous: FloatArray | None) -> FloatArray:
+    def _step(
+        self, coef: FloatArray, inputs: InputBasis, previous: FloatArray | None
+    ) -> FloatArray:
         """Neuron outputs ``values (lam, n_neurons, N)`` of one step."""
-        lam, nh, n, k = coef.shape[0], self.n_neurons, x.shape[0], self.n_inputs + 1
-        inputs = np.empty((k, n))
-        inputs[:-1] = x.T
-        inputs[-1] = 1.0
+        lam, nh, n, k = coef.shape[0], self.n_neurons, inputs.x.shape[0], self.n_inputs + 1
+        c_in = coef[:, : nh * k].reshape(lam * nh, k)
+        if inputs.mix is not None:
+            c_in = c_in @ inputs.mix
         values = np.empty((lam, nh, n))
-        np.matmul(coef[:, : nh * k].reshape(lam * nh, k), inputs, out=values.reshape(lam * nh, n))
+        np.matmul(c_in, inputs.factor, out=values.reshape(lam * nh, n))
         if previous is not None:
             values += np.matmul(coef[:, self.recurrent_slots].reshape(lam, nh, -1), previous)
         for level in self.levels:
@@ -277,6 +287,7 @@ def compile(genome: Genome) -> Network:
             s = level.slots.start + (target - level.start) * level.stop + index[ident]
         genes.append(g)
         gene_slots.append(s)
+    root_index = np.array([index[int(genome.id[r])] for r in layout.roots], dtype=np.intp)
     by_slot = np.argsort(gene_slots, kind="stable")
     sorted_slots = np.asarray(gene_slots, dtype=np.intp)[by_slot]
     first = np.flatnonzero(np.r_[True, sorted_slots[1:] != sorted_slots[:-1]])
@@ -293,7 +304,12 @@ def compile(genome: Genome) -> Network:
         slots=sorted_slots[first],
         n_slots=recurrent_slots.stop,
         levels=tuple(levels),
-        root_index=np.array([index[int(genome.id[r])] for r in layout.roots], dtype=np.intp),
+        root_index=root_index,
+        root_slice=(
+            slice(int(root_index[0]), int(root_index[-1]) + 1)
+            if np.array_equal(root_index, np.arange(root_index[0], root_index[-1] + 1))
+            else None
+        ),
         root_gene=np.array(layout.roots, dtype=np.intp),
         recurrent_sources=np.array([index[i] for i in rec_ids], dtype=np.intp),
         recurrent_slots=recurrent_slots,

@@ -151,7 +151,7 @@ def test_weight_batch_shapes_are_kept_and_bad_shapes_are_named() -> None:
     assert net.forward(W[0, 0], X).shape == (7, genome.n_outputs)
     with pytest.raises(ValueError, match=rf"W must have shape \(\.\.\., {n}\).*got \(2, {n + 1}\)"):
         net.forward(np.zeros((2, n + 1)), X)
-    with pytest.raises(ValueError, match=r"inputs must have shape \(T, N, n_inputs\)"):
+    with pytest.raises(ValueError, match=r"inputs must have shape \(N, n_inputs\) with n_inputs="):
         net.forward(W[0], X[:, :-1])
 
 
