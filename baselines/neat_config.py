@@ -48,7 +48,7 @@ import neat
 from neat.genome import DefaultGenomeConfig
 from neat.math_util import stat_functions
 
-from baselines.neat_eval import ACTIVATIONS, AGGREGATIONS
+from baselines.neat_functions import ACTIVATIONS, AGGREGATIONS
 
 INIT_TYPES: tuple[str, ...] = ("gaussian", "uniform")
 

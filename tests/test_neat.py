@@ -17,8 +17,17 @@ import yaml
 
 from baselines.neat import NEAT, NEATParams, NEATState, genome_to_dict
 from baselines.neat_config import neat_config, write_ini
-from baselines.neat_eval import ACTIVATIONS, AGGREGATIONS, compile_genome, evaluate_genomes
+from baselines.neat_eval import (
+    ACTIVATIONS,
+    AGGREGATIONS,
+    compile_genome,
+    evaluate_genomes,
+    structure_key,
+)
+from baselines.neat_plan import make_plan
+from eant2.checkpoint import load_checkpoint, save_checkpoint
 from eant2.protocol import ALGORITHMS, METRIC_NAMES
+from eant2.tasks.visual_servoing import load_task
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -104,6 +113,10 @@ def test_population_batch_equals_one_by_one(grown: Any) -> None:
     X = np.random.default_rng(1).normal(size=(30, 10))
     batch = evaluate_genomes(genomes, config.genome_config, X)
     assert batch.shape == (len(genomes), 30, 3)
+    keys = [structure_key(g)[0] for g in genomes]
+    plans = [make_plan(k, tuple(range(-1, -11, -1)), (0, 1, 2)) for k in keys]
+    layouts = {plan.layout for plan in plans}
+    assert len(layouts) < len(set(keys))  # distinct structures are evaluated in one batch
     for genome, rows in zip(genomes, batch, strict=True):
         np.testing.assert_allclose(rows, reference(genome, config, X), rtol=0, atol=1e-12)
 
@@ -300,3 +313,51 @@ def test_resume_from_pickle_continues_identically(toy_task: LinearTask) -> None:
     assert max(len(g.nodes) for g in straight.population.values()) > 3  # node keys were drawn
     assert genome_to_dict(resumed.best, params) == genome_to_dict(straight.best, params)
     assert resumed.random_state == straight.random_state
+
+
+# --- on the visual-servoing benchmark ----------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def task() -> Any:
+    return load_task()
+
+
+def test_200_generations_improve_on_no_move(task: Any) -> None:
+    """Paper settings at population 30: NEAT must beat the no-move fitness (-0.85) clearly."""
+    no_move = float(task.fitness(np.zeros((task.n_tasks, 3))))
+    state, history = run(NEATParams(pop_size=30), task, seed=0, generations=200)
+    assert history[0]["best_fitness"] < no_move + 0.1
+    assert history[-1]["best_fitness"] > no_move + 0.2
+    assert history[-1]["test_fitness"] > no_move + 0.2
+    controller = NEAT(NEATParams(pop_size=30)).best(state)
+    fitness = task.fitness(controller(task.inputs))
+    assert fitness == pytest.approx(history[-1]["best_fitness"], abs=1e-12)
+
+
+def test_checkpoint_resume_on_the_benchmark(task: Any, tmp_path: Path) -> None:
+    """Through the project's checkpoint files (restricted unpickler): 8 + 8 == 16 straight."""
+    params = NEATParams(pop_size=20, **GROWTH)
+    _, straight = run(params, task, seed=1, generations=16)
+    state, first = run(params, task, seed=1, generations=8)
+    path = tmp_path / "neat.ckpt"
+    save_checkpoint(path, state, {"algorithm": "neat", "fingerprint": "test"})
+    resumed, _ = load_checkpoint(path, expected_algorithm="neat", expected_fingerprint="test")
+    algorithm, rest = NEAT(params), []
+    for _ in range(8):
+        resumed, metrics = algorithm.step(resumed)
+        rest.append(metrics)
+    assert first + rest == straight
+
+
+def test_benchmark_section_reports_the_split() -> None:
+    from pipelines.bench import neat as bench
+
+    figures = bench.run(quick=True)
+    for pop in ("pop_150", "pop_30"):
+        f = figures[pop]
+        assert f["step_ms"] > 0 and f["network_ms"] > 0 and f["task_fitness_ms"] > 0
+        assert f["evaluate_ms"] == pytest.approx(f["network_ms"] + f["task_fitness_ms"])
+        assert f["neat_ms"] == pytest.approx(f["step_ms"] - f["evaluate_ms"])
+    assert figures["activate"]["per_genome_ms"] > 0
+    assert isinstance(figures["meets_target"], bool)
