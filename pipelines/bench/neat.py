@@ -1,0 +1,107 @@
+"""NEAT baseline speed: milliseconds per generation, split into neat-python's own work and ours.
+
+One run, side by side, one BLAS thread (``python -m pipelines.bench`` sets it): for population
+150 and 30 (paper section 4.1) a seeded run is warmed up, then each measured generation is timed
+as a whole (``NEAT.step``) and its population's evaluation is timed again on its own:
+
+- ``evaluate_ms``: our part, the vectorised networks on all 1023 tasks (``network_ms``) plus the
+  task's batched fitness (``task_fitness_ms``);
+- ``neat_ms``: the rest of the step, i.e. neat-python's reproduction (crossover, mutation),
+  stagnation and speciation plus the adapter's bookkeeping (``step_ms - evaluate_ms``; the
+  re-timed evaluation finds its structures compiled, so compiling new ones counts here).
+
+For comparison, ``activate``: neat-python's per-sample ``FeedForwardNetwork.create`` +
+``activate`` on the 1023 tasks, per genome and scaled to a generation, against our
+``network_ms``. Target (issue 5): ``step_ms`` <= 25 at population 150 on one core.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections.abc import Callable
+from typing import Any
+
+import neat
+import numpy as np
+
+from baselines.neat import NEAT, NEATParams
+from baselines.neat_config import neat_config
+from baselines.neat_eval import evaluate_genomes
+from eant2.tasks.visual_servoing import load_task
+
+TARGET_MS = 25.0
+
+
+def _ms(run: Callable[[], Any], repeat: int = 1) -> float:
+    start = time.perf_counter()
+    for _ in range(repeat):
+        run()
+    return (time.perf_counter() - start) / repeat * 1e3
+
+
+def _generations(task: Any, pop_size: int, warmup: int, measured: int) -> dict[str, float]:
+    params = NEATParams(pop_size=pop_size)
+    algorithm = NEAT(params)
+    genome_config = neat_config(params).genome_config
+    state = algorithm.init(task, np.random.default_rng(0))
+    for _ in range(warmup):
+        state, _ = algorithm.step(state)
+    rows: dict[str, list[float]] = {k: [] for k in ("step", "network", "task_fitness")}
+    for _ in range(measured):
+        genomes = list(state.population.values())
+        start = time.perf_counter()
+        state, _ = algorithm.step(state)
+        rows["step"].append((time.perf_counter() - start) * 1e3)
+        moves = evaluate_genomes(genomes, genome_config, task.inputs)
+        rows["network"].append(
+            _ms(lambda g=genomes: evaluate_genomes(g, genome_config, task.inputs))
+        )
+        rows["task_fitness"].append(_ms(lambda m=moves: task.fitness(m)))
+    step, network, fitness = (
+        statistics.median(rows[k]) for k in ("step", "network", "task_fitness")
+    )
+    return {
+        "step_ms": step,
+        "evaluate_ms": network + fitness,
+        "network_ms": network,
+        "task_fitness_ms": fitness,
+        "neat_ms": step - network - fitness,
+        "generations_measured": float(measured),
+        "hours_per_100k_generations": step * 100_000 / 3.6e6,
+    }
+
+
+def _activate(task: Any, genomes: list[Any], config: neat.Config) -> float:
+    """Milliseconds per genome: neat-python's create + activate row by row, and the fitness."""
+
+    def one(genome: Any) -> None:
+        network = neat.nn.FeedForwardNetwork.create(genome, config)
+        moves = np.array([network.activate(row) for row in task.inputs.tolist()])
+        task.fitness(moves)
+
+    return statistics.median(_ms(lambda g=g: one(g)) for g in genomes)
+
+
+def run(quick: bool) -> dict[str, Any]:
+    """Figures for population 150 and 30 (see the module docstring)."""
+    task = load_task()
+    warmup, measured = (3, 5) if quick else (50, 200)
+    figures: dict[str, Any] = {
+        f"pop_{pop}": _generations(task, pop, warmup, measured) for pop in (150, 30)
+    }
+    params = NEATParams()
+    config = neat_config(params)
+    state = NEAT(params).init(task, np.random.default_rng(1))
+    genomes = list(state.population.values())[: 3 if quick else 20]
+    per_genome = _activate(task, genomes, config)
+    ours = figures["pop_150"]["network_ms"] + figures["pop_150"]["task_fitness_ms"]
+    figures["activate"] = {
+        "per_genome_ms": per_genome,
+        "pop_150_generation_ms": per_genome * 150,
+        "vectorised_pop_150_generation_ms": ours,
+        "speedup": per_genome * 150 / ours,
+    }
+    figures["target_ms_pop_150"] = TARGET_MS
+    figures["meets_target"] = figures["pop_150"]["step_ms"] <= TARGET_MS
+    return figures
