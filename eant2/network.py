@@ -1,31 +1,29 @@
-"""Evaluating linear genomes: the paper's stack interpreter and a compiled, batched evaluator.
+"""Evaluating linear genomes fast: ``compile(genome) -> Network``, batched over weight vectors.
 
-Siebel, Krause & Sommer (DAGM 2007), Sec. 2.2: a linear genome "can be evaluated, without
-decoding, similar to the way mathematical expressions in postfix notation are evaluated".
-DESIGN.md, "Common Genetic Encoding": two evaluators kept equal by tests.
+DESIGN.md, "Common Genetic Encoding": two evaluators kept equal by tests, the paper's stack
+interpreter (``reference_forward``, ``reference_sequence``; in ``eant2.interpreter``, re-exported
+here) and this one. A ``Network`` is built once per structure (CMA-ES changes only weights) and
+``forward(W, X)`` evaluates a batch of weight vectors on all inputs with a few numpy operations
+per topological level of neurons, no Python loop over candidates or samples.
 
-- ``reference_forward`` / ``reference_sequence``: that stack interpreter, read back to front,
-  one genome at a time, each stack entry a vector over the samples. Written for clarity.
-- ``compile(genome) -> Network``: built once per structure (CMA-ES changes only weights).
-  ``Network.forward(W, X)`` evaluates a batch of weight vectors on all inputs with a few numpy
-  operations per topological level of neurons, no Python loop over candidates or samples.
+How it computes. Every neuron's *pre-activation* is linear in the *columns*: the inputs and the
+bias (``[X, 1]``), the previous step's outputs of recurrent-jumper sources, and the outputs of
+the nonlinear (tanh, sigmoid) neurons. Identity neurons are linear too, so they are folded
+away: a neuron reading an identity neuron reads that neuron's columns instead (coefficients
+multiplied through, per candidate, in ``rows``). Only the nonlinear neurons then need levels,
+and chains of identity outputs joined by forward jumpers (what ``add_connection`` first creates
+from a minimal network) cost nothing. With ``rows (lam, n_neurons, n_columns)``:
 
-How ``Network`` computes. Neurons are ordered by level (hidden before output within a level);
-the activations of one step live in ``values (lam, n_neurons, N)``, samples last so every level
-is a contiguous slice. The weights become per-candidate coefficient matrices by one gather and
-one segment sum (genes that share a slot add up). Then
-
-    values = C_in (lam * n_neurons, n_in + 1) @ [X.T; 1]        # inputs and biases, all neurons
-    values[:, level] += C_level (lam, m, a) @ values[:, :a]     # neuron children + jumpers
-    values[:, level] = phi(values[:, level])                    # per role, in place
+    values = rows[..., inputs] @ [X, 1]^T                  # one GEMM shared by all candidates
+    values[:, level] = phi([rows[:, level, lower] | I] @ values[:, :level_end])  # per level
+    values[:, identity] = [rows[:, identity, nonlinear] | I] @ values        # all at once
     output_j = w_root_j * values[:, root_j]
 
-where ``a`` is the number of neurons on lower levels. The one GEMM for inputs shares ``X``
-across all candidates; this layout measured fastest (``pipelines/bench/network.py``).
-
-Recurrent jumpers read the source's output of the previous step, 0 at the first step.
-``forward`` is one step from that zero state (what the benchmark uses);
-``forward_sequence`` runs an episode of steps, state reset at its start.
+Rows are ordered nonlinear neurons by level, then identity neurons (outputs in output order);
+samples are the last axis, so every level is a contiguous slice. The unit block ``I`` reads the
+input sums already stored in a level's own rows, so the activation pass also writes back.
+Recurrent jumpers read the previous step (0 at the first): ``forward`` is one step from that
+zero state, as the benchmark uses; ``forward_sequence`` runs an episode.
 """
 
 from __future__ import annotations
@@ -35,283 +33,248 @@ import dataclasses
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from eant2.activations import activate, reference
-from eant2.genes import BIAS, FORWARD, INPUT, NEURON, RECURRENT
+from eant2.activations import activate
+from eant2.genes import BIAS, INPUT, RECURRENT
 from eant2.genome import Genome
 from eant2.inputs import InputBasis, input_basis, plain_basis
+from eant2.interpreter import check_inputs, reference_forward, reference_sequence
 
 __all__ = ["Network", "compile", "reference_forward", "reference_sequence"]
 
 FloatArray = NDArray[np.float64]
 
 
-# -- the stack interpreter (clarity, not speed) ------------------------------------------------
-
-
-def reference_forward(genome: Genome, X: ArrayLike) -> FloatArray:
-    """Outputs ``(N, n_outputs)`` of ``genome`` on inputs ``X (N, n_inputs)``, one step."""
-    return reference_sequence(genome, np.asarray(X, dtype=np.float64)[None])[0]
-
-
-def reference_sequence(genome: Genome, X: ArrayLike) -> FloatArray:
-    """Outputs ``(T, N, n_outputs)`` over an episode ``X (T, N, n_inputs)``; state starts at 0."""
-    X = _check_inputs(genome.n_inputs, X, ndim=3)
-    previous: dict[int, FloatArray] = {}  # neuron id -> its output at the previous step
-    steps = []
-    for x in X:
-        outputs: dict[int, FloatArray] = {}
-        stack = _interpret(genome, x, previous, outputs, 0, len(genome))
-        steps.append(np.stack(stack[::-1], axis=-1))  # stack[-1] is output 0
-        previous = outputs
-    return np.stack(steps)
-
-
-def _interpret(
-    genome: Genome,
-    x: FloatArray,
-    previous: dict[int, FloatArray],
-    outputs: dict[int, FloatArray],
-    start: int,
-    stop: int,
-) -> list[FloatArray]:
-    """Read genes ``[start, stop)`` back to front; return the stack of sub-genome values.
-
-    Pushes ``w * x_i`` (input), ``w * 1`` (bias), ``w * out_s`` (jumpers); a neuron of arity
-    k pops k values, sums them, applies phi, records its output and pushes ``w * output``. A
-    forward jumper whose source is not evaluated yet (its gene lies before the jumper) first
-    evaluates the source's sub-genome; validation guarantees this recursion ends.
-    """
-    roots = set(genome.layout.roots)
-    stack: list[FloatArray] = []
-    for i in range(stop - 1, start - 1, -1):
-        kind, ident, w = int(genome.kind[i]), int(genome.id[i]), float(genome.weight[i])
-        if kind == INPUT:
-            stack.append(w * x[:, ident])
-        elif kind == BIAS:
-            stack.append(np.full(x.shape[0], w))
-        elif kind == FORWARD:
-            if ident not in outputs:
-                source = genome.layout.position[ident]
-                _interpret(genome, x, previous, outputs, source, int(genome.layout.end[source]))
-            stack.append(w * outputs[ident])
-        elif kind == RECURRENT:
-            stack.append(w * previous.get(ident, np.zeros(x.shape[0])))
-        else:
-            assert kind == NEURON
-            total = np.zeros(x.shape[0])
-            for _ in range(int(genome.arity[i])):
-                total = total + stack.pop()
-            role = genome.output_activation if i in roots else genome.hidden_activation
-            outputs[ident] = reference(role, total)
-            stack.append(w * outputs[ident])
-    return stack
-
-
-# -- the compiled evaluator ----------------------------------------------------------------------
-
-
 @dataclasses.dataclass(frozen=True)
 class _Level:
-    """Neurons ``[start, stop)`` of one topological level; ``[split, stop)`` are outputs.
-
-    Their coefficients on the neurons ``[0, stop)`` are ``coef[:, slots]`` as
-    ``(stop - start, stop)``: weights on lower levels, then a unit block on themselves.
-    """
+    """Nonlinear neuron rows ``[start, stop)`` of one level; ``[split, stop)`` are outputs."""
 
     start: int
     split: int
     stop: int
-    slots: slice
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Network:
-    """A compiled structure; ``forward`` evaluates weight vectors of that structure.
+    """A compiled structure; ``forward`` evaluates weight vectors of it. Build with ``compile``.
 
-    Build with ``compile(genome)``. Holds no weights, only index arrays (picklable).
+    Holds index arrays only, no weights (picklable). Columns of ``rows``: ``n_inputs + 1``
+    inputs and bias, ``n_recurrent`` recurrent sources, ``n_nonlinear`` nonlinear neurons.
     """
 
     n_weights: int
     n_inputs: int
     n_outputs: int
     n_neurons: int
+    n_nonlinear: int
+    n_recurrent: int
     hidden_activation: str
     output_activation: str
-    gene_order: NDArray[np.intp]  # non-root genes sorted by coefficient slot
-    slot_starts: NDArray[np.intp]  # segment starts in gene_order (one per used slot)
-    slots: NDArray[np.intp]  # the used coefficient slots
-    n_slots: int
+    gene_order: NDArray[np.intp]  # non-root genes, sorted by slot
+    slot_starts: NDArray[np.intp]  # first position in gene_order of each used slot
+    slots: NDArray[np.intp]  # used slots: rows (n_neurons, n_columns), links (n_neurons, n_id)
+    fold_order: tuple[int, ...]  # identity rows that read identity rows, topologically
+    fold_nonlinear: bool  # does any nonlinear row read an identity row?
     levels: tuple[_Level, ...]
-    root_index: NDArray[np.intp]  # (n_outputs,) neuron index of each output root
-    root_gene: NDArray[np.intp]  # (n_outputs,) gene position of each output root
-    root_slice: slice | None  # root_index as a slice, when it is a contiguous range
-    recurrent_sources: NDArray[np.intp]  # neuron indices read by recurrent jumpers
-    recurrent_slots: slice  # (n_neurons, len(recurrent_sources)) coefficients
-    unit_slots: NDArray[np.intp]  # the unit blocks of the levels (constant 1.0)
+    root_index: NDArray[np.intp]  # (n_outputs,) row of each output neuron
+    root_slice: slice | None  # root_index as a slice, when it is one
+    root_gene: NDArray[np.intp]  # (n_outputs,) gene of each output neuron
+    recurrent_rows: NDArray[np.intp]  # (n_recurrent,) rows of the recurrent sources
+    n_final: int  # identity rows evaluated: the outputs, all if recurrent jumpers read them
+    scaled_outputs: bool  # identity outputs that no recurrent jumper reads: rows carry w_root
+
+    @property
+    def n_columns(self) -> int:
+        return self.n_inputs + 1 + self.n_recurrent + self.n_nonlinear
 
     def forward(self, W: ArrayLike, X: ArrayLike) -> FloatArray:
         """Outputs ``(..., N, n_out)`` of weights ``W (..., n_weights)`` on inputs ``X (N, n_in)``.
 
-        ``W (lam, n_weights) -> (lam, N, n_out)``; ``W (n_weights,) -> (N, n_out)``.
-        One step from the zero recurrent state. Non-finite W or X propagate to the outputs.
-        The result is a transposed view of a ``(..., n_out, N)`` array: each output is
-        contiguous, as ``task.fitness`` reads them.
+        ``W (lam, n_weights) -> (lam, N, n_out)``; ``W (n_weights,) -> (N, n_out)``. One step
+        from the zero recurrent state. Non-finite W or X propagate to the outputs. The result is
+        a transposed view of a ``(..., n_out, N)`` array (each output contiguous).
         """
-        x = _check_inputs(self.n_inputs, X, ndim=2)
+        x = check_inputs(self.n_inputs, X, ndim=2)
         return self._run(W, [input_basis(x)])[..., 0, :, :]
 
     def forward_sequence(self, W: ArrayLike, X: ArrayLike) -> FloatArray:
-        """Outputs ``(..., T, N, n_out)`` over an episode ``X (T, N, n_in)``.
-
-        Recurrent jumpers read the previous step's outputs, 0 at the first step.
-        """
-        x = _check_inputs(self.n_inputs, X, ndim=3)
+        """Outputs ``(..., T, N, n_out)`` over an episode ``X (T, N, n_in)``, state reset first."""
+        x = check_inputs(self.n_inputs, X, ndim=3)
         return self._run(W, [plain_basis(step) for step in x])
 
+    def rows(self, weights: FloatArray) -> FloatArray:
+        """Weights ``(lam, n_weights)`` -> ``rows (lam, n_neurons, n_columns)``, folded."""
+        lam, nh, nc, nl = weights.shape[0], self.n_neurons, self.n_columns, self.n_nonlinear
+        flat = np.zeros((lam, nh * nc + nh * (nh - nl)))
+        flat[:, self.slots] = np.add.reduceat(weights[:, self.gene_order], self.slot_starts, axis=1)
+        rows = flat[:, : nh * nc].reshape(lam, nh, nc)
+        if self.fold_order or self.fold_nonlinear:
+            # links[:, r, i]: weight with which row r reads identity row nl + i. Fold each
+            # identity row into its readers, identity readers in topological order first.
+            links = flat[:, nh * nc :].reshape(lam, nh, nh - nl)
+            for r in self.fold_order:
+                rows[:, r] += np.matmul(links[:, r, None], rows[:, nl:])[:, 0]
+            if self.fold_nonlinear:
+                rows[:, :nl] += np.matmul(links[:, :nl], rows[:, nl:])
+        return rows
+
     def _run(self, W: ArrayLike, steps: list[InputBasis]) -> FloatArray:
-        weights, batch = self._weights(W)
-        lam, n = weights.shape[0], steps[0].x.shape[0]
-        coef = self.coefficients(weights)
-        root_weights = weights[:, self.root_gene, None]  # (lam, n_out, 1)
-        out = np.empty((lam, len(steps), self.n_outputs, n))
-        previous: FloatArray | None = None
-        for t, basis in enumerate(steps):
-            values = self._step(coef, basis, previous)
-            roots = values[:, self.root_slice] if self.root_slice else values[:, self.root_index]
-            np.multiply(roots, root_weights, out=out[:, t])
-            if self.recurrent_sources.size:
-                previous = values[:, self.recurrent_sources]
-        return np.swapaxes(out.reshape(*batch, len(steps), self.n_outputs, n), -1, -2)
-
-    def coefficients(self, weights: FloatArray) -> FloatArray:
-        """Weights ``(lam, n_weights)`` -> coefficient slots ``(lam, n_slots)``."""
-        coef = np.zeros((weights.shape[0], self.n_slots))
-        coef[:, self.unit_slots] = 1.0
-        gathered = weights[:, self.gene_order]
-        coef[:, self.slots] = np.add.reduceat(gathered, self.slot_starts, axis=1)
-        return coef
-
-    def _step(
-        self, coef: FloatArray, inputs: InputBasis, previous: FloatArray | None
-    ) -> FloatArray:
-        """Neuron outputs ``values (lam, n_neurons, N)`` of one step."""
-        lam, nh, n, k = coef.shape[0], self.n_neurons, inputs.x.shape[0], self.n_inputs + 1
-        c_in = coef[:, : nh * k].reshape(lam * nh, k)
-        if inputs.mix is not None:
-            c_in = c_in @ inputs.mix
-        values = np.empty((lam, nh, n))
-        np.matmul(c_in, inputs.factor, out=values.reshape(lam * nh, n))
-        if previous is not None:
-            values += np.matmul(coef[:, self.recurrent_slots].reshape(lam, nh, -1), previous)
-        for level in self.levels:
-            a, m, b = level.start, level.split, level.stop
-            if a:
-                # [C_level | I] @ values[:, :b]: the unit block carries the input sums already
-                # in rows a..b, so the activation pass also writes the result back.
-                pre = np.matmul(coef[:, level.slots].reshape(lam, b - a, b), values[:, :b])
-            else:
-                pre = values[:, :b]
-            activate(self.hidden_activation, pre[:, : m - a], out=values[:, a:m])
-            activate(self.output_activation, pre[:, m - a :], out=values[:, m:b])
-        return values
-
-    def _weights(self, W: ArrayLike) -> tuple[FloatArray, tuple[int, ...]]:
         weights = np.asarray(W, dtype=np.float64)
         if weights.ndim < 1 or weights.shape[-1] != self.n_weights:
             raise ValueError(
                 f"forward: W must have shape (..., {self.n_weights}) for this genome, "
                 f"got {weights.shape}"
             )
-        return weights.reshape(-1, self.n_weights), weights.shape[:-1]
+        batch, weights = weights.shape[:-1], weights.reshape(-1, self.n_weights)
+        lam, n = weights.shape[0], steps[0].x.shape[0]
+        rows = self.rows(weights)
+        root_weights = weights[:, self.root_gene, None]  # (lam, n_out, 1)
+        if self.scaled_outputs:  # identity outputs: fold w_root into their rows
+            rows[:, self.n_nonlinear : self.n_nonlinear + self.n_outputs] *= root_weights
+        out = np.empty((lam, len(steps), self.n_outputs, n))
+        previous: FloatArray | None = None
+        for t, basis in enumerate(steps):
+            values = self._step(rows, basis, previous, out[:, t])
+            if not self.scaled_outputs:
+                roots = (
+                    values[:, self.root_slice] if self.root_slice else values[:, self.root_index]
+                )
+                np.multiply(roots, root_weights, out=out[:, t])
+            if self.n_recurrent:
+                previous = values[:, self.recurrent_rows]
+        return np.swapaxes(out.reshape(*batch, len(steps), self.n_outputs, n), -1, -2)
+
+    def _step(
+        self,
+        rows: FloatArray,
+        inputs: InputBasis,
+        previous: FloatArray | None,
+        outputs: FloatArray,
+    ) -> FloatArray:
+        """Neuron outputs ``values (lam, n_neurons, N)`` of one step (identity rows only those
+        ``n_final`` needed); with ``scaled_outputs``, the outputs ``(lam, n_out, N)`` go to
+        ``outputs`` instead."""
+        lam, nh, n, k = rows.shape[0], self.n_neurons, inputs.x.shape[0], self.n_inputs + 1
+        c_in = rows[:, :, :k].reshape(lam * nh, k)
+        if inputs.mix is not None:
+            c_in = c_in @ inputs.mix
+        values = np.empty((lam, nh, n))
+        np.matmul(c_in, inputs.factor, out=values.reshape(lam * nh, n))
+        if previous is not None:
+            values += np.matmul(rows[:, :, k : k + self.n_recurrent], previous)
+        first = k + self.n_recurrent  # column of nonlinear row 0
+        for level in self.levels:
+            a, m, b = level.start, level.split, level.stop
+            pre = values[:, a:b] if a == 0 else _with_unit_block(rows, a, b, first) @ values[:, :b]
+            activate(self.hidden_activation, pre[:, : m - a], out=values[:, a:m])
+            activate(self.output_activation, pre[:, m - a :], out=values[:, m:b])
+        nl, b = self.n_nonlinear, self.n_nonlinear + self.n_final
+        if self.scaled_outputs:
+            if nl:
+                np.matmul(_with_unit_block(rows, nl, b, first), values[:, :b], out=outputs)
+            else:
+                outputs[...] = values[:, :b]
+        elif nl and self.n_final:
+            values[:, nl:b] = _with_unit_block(rows, nl, b, first) @ values[:, :b]
+        return values
 
 
-def _check_inputs(n_inputs: int, X: ArrayLike, ndim: int) -> FloatArray:
-    x = np.asarray(X, dtype=np.float64)
-    if x.ndim != ndim or x.shape[-1] != n_inputs:
-        expected = "(N, n_inputs)" if ndim == 2 else "(T, N, n_inputs)"
-        raise ValueError(
-            f"inputs must have shape {expected} with n_inputs={n_inputs}, got {x.shape}"
-        )
-    return x
+def _with_unit_block(rows: FloatArray, a: int, b: int, first: int) -> FloatArray:
+    """``[rows[:, a:b, nonlinear 0..a) | I]``: ``(lam, b - a, b)``."""
+    out = np.zeros((rows.shape[0], b - a, b))
+    out[:, :, :a] = rows[:, a:b, first : first + a]
+    out[:, np.arange(b - a), np.arange(a, b)] = 1.0
+    return out
 
 
 def compile(genome: Genome) -> Network:
     """Compile the structure of ``genome`` (its weights are not used)."""
     layout, n_in = genome.layout, genome.n_inputs
-    roots = set(layout.roots)
-    # Neuron order: by level, hidden before output within a level, then gene position.
-    order = sorted(
-        layout.position,
-        key=lambda i: (layout.level[i], layout.position[i] in roots, layout.position[i]),
-    )
-    index = {nid: j for j, nid in enumerate(order)}
-    nh = len(order)
+    output_of = {int(genome.id[r]): j for j, r in enumerate(layout.roots)}
+    linear = {
+        nid
+        for nid in layout.position
+        if (genome.output_activation if nid in output_of else genome.hidden_activation)
+        == "identity"
+    }
+    topological = sorted(layout.position, key=lambda i: (layout.level[i], layout.position[i]))
 
-    levels: list[_Level] = []
-    slot = nh * (n_in + 1)  # input/bias coefficients come first
-    level_of: dict[int, _Level] = {}
-    units: list[int] = []
-    j = 0
-    while j < nh:
-        lev = layout.level[order[j]]
-        stop = j
-        while stop < nh and layout.level[order[stop]] == lev:
-            stop += 1
-        split = j + sum(layout.position[order[q]] not in roots for q in range(j, stop))
-        size = (stop - j) * stop if j else 0
-        level = _Level(j, split, stop, slice(slot, slot + size))
-        if j:
-            units += [slot + q * stop + j + q for q in range(stop - j)]
-        slot += size
-        levels.append(level)
-        level_of.update({order[q]: level for q in range(j, stop)})
-        j = stop
-    rec_ids = sorted({int(i) for i in genome.id[genome.kind == RECURRENT]}, key=index.__getitem__)
-    rec_pos = {nid: r for r, nid in enumerate(rec_ids)}
-    recurrent_slots = slice(slot, slot + nh * len(rec_ids))
+    # Nonlinear sources of each neuron, reading through identity neurons; folded levels.
+    through: dict[int, set[int]] = {}
+    level: dict[int, int] = {}
+    for nid in topological:
+        through[nid] = set()
+        for s in layout.reads[nid]:
+            through[nid] |= through[s] if s in linear else {s}
+        if nid not in linear:
+            level[nid] = 1 + max((level[s] for s in through[nid]), default=-1)
+    nonlinear = sorted(level, key=lambda i: (level[i], i in output_of, layout.position[i]))
+    identity = sorted(linear, key=lambda i: (output_of.get(i, len(output_of)), layout.position[i]))
+    row = {nid: r for r, nid in enumerate(nonlinear + identity)}
+    nl, nh = len(nonlinear), len(row)
 
+    levels = []
+    for r in range(nl):
+        if r == 0 or level[nonlinear[r]] != level[nonlinear[r - 1]]:
+            stop = r
+            while stop < nl and level[nonlinear[stop]] == level[nonlinear[r]]:
+                stop += 1
+            split = r + sum(nonlinear[q] not in output_of for q in range(r, stop))
+            levels.append(_Level(r, split, stop))
+
+    recurrent = sorted({int(i) for i in genome.id[genome.kind == RECURRENT]}, key=row.__getitem__)
+    n_rec = len(recurrent)
+    n_cols = n_in + 1 + n_rec + nl
+    column = {nid: n_in + 1 + n_rec + row[nid] for nid in nonlinear}
     genes, gene_slots = [], []
-    for g in range(len(genome)):
-        p = int(layout.parent[g])
-        if p < 0:
-            continue  # an output root: its weight scales the output
-        target, kind, ident = index[int(genome.id[p])], int(genome.kind[g]), int(genome.id[g])
+    fold_nonlinear = False
+    for g in np.flatnonzero(layout.parent >= 0):
+        reader, kind, ident = (
+            row[int(genome.id[layout.parent[g]])],
+            genome.kind[g],
+            int(genome.id[g]),
+        )
         if kind == INPUT:
-            s = target * (n_in + 1) + ident
+            slot = reader * n_cols + ident
         elif kind == BIAS:
-            s = target * (n_in + 1) + n_in
+            slot = reader * n_cols + n_in
         elif kind == RECURRENT:
-            s = recurrent_slots.start + target * len(rec_ids) + rec_pos[ident]
-        else:  # a neuron child or a forward jumper: a coefficient on a lower level's neuron
-            level = level_of[int(genome.id[p])]
-            s = level.slots.start + (target - level.start) * level.stop + index[ident]
-        genes.append(g)
-        gene_slots.append(s)
-    root_index = np.array([index[int(genome.id[r])] for r in layout.roots], dtype=np.intp)
+            slot = reader * n_cols + n_in + 1 + recurrent.index(ident)
+        elif ident in linear:  # a neuron child or forward jumper reading an identity neuron
+            slot = nh * n_cols + reader * (nh - nl) + row[ident] - nl
+            fold_nonlinear |= reader < nl
+        else:
+            slot = reader * n_cols + column[ident]
+        genes.append(int(g))
+        gene_slots.append(slot)
     by_slot = np.argsort(gene_slots, kind="stable")
     sorted_slots = np.asarray(gene_slots, dtype=np.intp)[by_slot]
     first = np.flatnonzero(np.r_[True, sorted_slots[1:] != sorted_slots[:-1]])
-
+    fold_order = tuple(
+        row[i] for i in topological if i in linear and any(s in linear for s in layout.reads[i])
+    )
+    root_index = np.array([row[int(genome.id[r])] for r in layout.roots], dtype=np.intp)
+    reads_identity = any(i in linear for i in recurrent)
+    identity_outputs = genome.n_outputs if genome.output_activation == "identity" else 0
+    contiguous = np.array_equal(root_index, np.arange(root_index[0], root_index[-1] + 1))
     return Network(
         n_weights=len(genome),
         n_inputs=n_in,
         n_outputs=genome.n_outputs,
         n_neurons=nh,
+        n_nonlinear=nl,
+        n_recurrent=n_rec,
         hidden_activation=genome.hidden_activation,
         output_activation=genome.output_activation,
         gene_order=np.asarray(genes, dtype=np.intp)[by_slot],
-        slot_starts=np.asarray(first, dtype=np.intp),
+        slot_starts=first.astype(np.intp),
         slots=sorted_slots[first],
-        n_slots=recurrent_slots.stop,
+        fold_order=fold_order,
+        fold_nonlinear=fold_nonlinear,
         levels=tuple(levels),
         root_index=root_index,
-        root_slice=(
-            slice(int(root_index[0]), int(root_index[-1]) + 1)
-            if np.array_equal(root_index, np.arange(root_index[0], root_index[-1] + 1))
-            else None
-        ),
+        root_slice=slice(int(root_index[0]), int(root_index[-1]) + 1) if contiguous else None,
         root_gene=np.array(layout.roots, dtype=np.intp),
-        recurrent_sources=np.array([index[i] for i in rec_ids], dtype=np.intp),
-        recurrent_slots=recurrent_slots,
-        unit_slots=np.array(units, dtype=np.intp),
+        recurrent_rows=np.array([row[i] for i in recurrent], dtype=np.intp),
+        n_final=len(identity) if reads_identity else identity_outputs,
+        scaled_outputs=bool(identity_outputs) and not reads_identity,
     )

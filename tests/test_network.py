@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from eant2.activations import ACTIVATIONS, activate, reference
 from eant2.genome import Genome, minimal
+from eant2.inputs import input_basis
 from eant2.mutation import MutationParams, mutate
 from eant2.network import compile, reference_forward, reference_sequence
 
@@ -107,9 +108,13 @@ def test_minimal_network_computes_zero_and_weights_scale_outputs() -> None:
     assert not np.any(out[:, 1:])
 
 
-def _grown(seed: int, steps: int, recurrent: bool, roles: tuple[str, str]) -> Genome:
+def _grown(
+    seed: int, steps: int, recurrent: bool, roles: tuple[str, str], n_inputs: int = 0
+) -> Genome:
+    """Random weights on a genome grown by ``steps`` mutations (random sizes unless given)."""
     rng = np.random.default_rng(seed)
-    genome = minimal(int(rng.integers(1, 11)), int(rng.integers(1, 4)), *roles)
+    n_inputs = n_inputs or int(rng.integers(1, 11))
+    genome = minimal(n_inputs, int(rng.integers(1, 4)), *roles)
     params = MutationParams(add_recurrent=0.2 if recurrent else 0.0)
     for _ in range(steps):
         genome = mutate(genome, rng, params)
@@ -133,10 +138,13 @@ def test_compiled_forward_equals_the_reference_interpreter(
     X = rng.normal(size=(3, 9, genome.n_inputs)) * 2.0
     net = compile(genome)
     expected = np.stack([reference_sequence(genome.with_weights(w), X) for w in W])
-    np.testing.assert_allclose(net.forward_sequence(W, X), expected, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(net.forward(W, X[0]), expected[:, 0], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(net.forward_sequence(W, X), expected, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(net.forward(W, X[0]), expected[:, 0], rtol=1e-10, atol=1e-10)
     np.testing.assert_allclose(
-        net.forward(W[0], X[0]), reference_forward(genome.with_weights(W[0]), X[0]), atol=1e-10
+        net.forward(W[0], X[0]),
+        reference_forward(genome.with_weights(W[0]), X[0]),
+        rtol=1e-10,
+        atol=1e-10,
     )
 
 
@@ -180,3 +188,32 @@ def test_activations_agree_and_stay_finite_at_extremes() -> None:
         ValueError, match="unknown activation 'relu'; allowed: identity, tanh, sigmoid"
     ):
         reference("relu", x)
+
+
+def test_low_rank_inputs_take_the_factored_path_and_stay_exact() -> None:
+    rng = np.random.default_rng(6)
+    genome = _grown(11, 40, False, ("tanh", "identity"), n_inputs=10)
+    # 10 inputs spanning 3 dimensions plus an offset, like the benchmark's 4 of 10
+    X = rng.normal(size=(200, 3)) @ rng.normal(size=(3, 10)) + rng.normal(size=10)
+    basis = input_basis(X)
+    assert basis.mix is not None and basis.factor.shape == (4, 200)
+    assert input_basis(rng.normal(size=(200, 10))).mix is None
+    np.testing.assert_allclose(
+        compile(genome).forward(genome.weights, X),
+        reference_forward(genome, X),
+        rtol=1e-10,
+        atol=1e-10,
+    )
+
+
+def test_prepared_inputs_follow_the_callers_array_when_it_changes() -> None:
+    genome = _grown(12, 30, False, ("tanh", "identity"))
+    net = compile(genome)
+    X = np.random.default_rng(7).normal(size=(30, genome.n_inputs))
+    first = np.array(net.forward(genome.weights, X))
+    X[3] += 1.0  # in place: a cached preparation must not be reused
+    np.testing.assert_allclose(
+        net.forward(genome.weights, X), reference_forward(genome, X), rtol=1e-10, atol=1e-10
+    )
+    X[3] -= 1.0
+    np.testing.assert_allclose(net.forward(genome.weights, X), first, rtol=1e-12, atol=1e-12)
