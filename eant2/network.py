@@ -12,16 +12,16 @@ the nonlinear (tanh, sigmoid) neurons. Identity neurons are linear too, so they 
 away: a neuron reading an identity neuron reads that neuron's columns instead (coefficients
 multiplied through, per candidate, in ``rows``). Only the nonlinear neurons then need levels,
 and chains of identity outputs joined by forward jumpers (what ``add_connection`` first creates
-from a minimal network) cost nothing. With ``rows (lam, n_neurons, n_columns)``:
+from a minimal network) cost nothing. With ``rows (lam, n_neurons, n_columns)`` built per call:
 
-    values = rows[..., inputs] @ [X, 1]^T                  # one GEMM shared by all candidates
-    values[:, level] = phi([rows[:, level, lower] | I] @ values[:, :level_end])  # per level
-    values[:, identity] = [rows[:, identity, nonlinear] | I] @ values        # all at once
-    output_j = w_root_j * values[:, root_j]
+    values = rows[:, :, inputs] @ [X, 1]^T       # one GEMM shared by all candidates
+    values[:, level] = phi(rows[:, level, neurons before level end] @ values[:, :level end])
+    outputs = rows[:, outputs, neurons] @ values  # identity outputs, w_root folded into rows
 
-Rows are ordered nonlinear neurons by level, then identity neurons (outputs in output order);
-samples are the last axis, so every level is a contiguous slice. The unit block ``I`` reads the
-input sums already stored in a level's own rows, so the activation pass also writes back.
+Rows are the nonlinear neurons by level, then the identity neurons (outputs in output order);
+samples are the last axis, so every level is a contiguous slice. Each row holds 1.0 on its own
+neuron column (no neuron reads itself within a step), so a level's matmul also adds the input
+sums the GEMM left in its rows, and the activation pass writes the result back in place.
 Recurrent jumpers read the previous step (0 at the first): ``forward`` is one step from that
 zero state, as the benchmark uses; ``forward_sequence`` runs an episode.
 """
@@ -58,7 +58,8 @@ class Network:
     """A compiled structure; ``forward`` evaluates weight vectors of it. Build with ``compile``.
 
     Holds index arrays only, no weights (picklable). Columns of ``rows``: ``n_inputs + 1``
-    inputs and bias, ``n_recurrent`` recurrent sources, ``n_nonlinear`` nonlinear neurons.
+    inputs and bias, ``n_recurrent`` recurrent sources, then one per neuron row (a neuron's
+    own column holds the unit entry; identity neurons are read only through folding).
     """
 
     n_weights: int
@@ -84,7 +85,7 @@ class Network:
 
     @property
     def n_columns(self) -> int:
-        return self.n_inputs + 1 + self.n_recurrent + self.n_nonlinear
+        return self.n_inputs + 1 + self.n_recurrent + self.n_neurons
 
     def forward(self, W: ArrayLike, X: ArrayLike) -> FloatArray:
         """Outputs ``(..., N, n_out)`` of weights ``W (..., n_weights)`` on inputs ``X (N, n_in)``.
@@ -102,7 +103,11 @@ class Network:
         return self._run(W, [plain_basis(step) for step in x])
 
     def rows(self, weights: FloatArray) -> FloatArray:
-        """Weights ``(lam, n_weights)`` -> ``rows (lam, n_neurons, n_columns)``, folded."""
+        """Weights ``(lam, n_weights)`` -> ``rows (lam, n_neurons, n_columns)``.
+
+        Folded (identity neurons read through), identity outputs scaled by ``w_root`` when
+        ``scaled_outputs``, and 1.0 on each row's own column (the unit block).
+        """
         lam, nh, nc, nl = weights.shape[0], self.n_neurons, self.n_columns, self.n_nonlinear
         flat = np.zeros((lam, nh * nc + nh * (nh - nl)))
         flat[:, self.slots] = np.add.reduceat(weights[:, self.gene_order], self.slot_starts, axis=1)
@@ -115,6 +120,10 @@ class Network:
                 rows[:, r] += np.matmul(links[:, r, None], rows[:, nl:])[:, 0]
             if self.fold_nonlinear:
                 rows[:, :nl] += np.matmul(links[:, :nl], rows[:, nl:])
+        if self.scaled_outputs:
+            rows[:, nl : nl + self.n_outputs] *= weights[:, self.root_gene, None]
+        first = self.n_inputs + 1 + self.n_recurrent
+        rows[:, np.arange(nh), np.arange(first, first + nh)] = 1.0
         return rows
 
     def _run(self, W: ArrayLike, steps: list[InputBasis]) -> FloatArray:
@@ -128,8 +137,6 @@ class Network:
         lam, n = weights.shape[0], steps[0].x.shape[0]
         rows = self.rows(weights)
         root_weights = weights[:, self.root_gene, None]  # (lam, n_out, 1)
-        if self.scaled_outputs:  # identity outputs: fold w_root into their rows
-            rows[:, self.n_nonlinear : self.n_nonlinear + self.n_outputs] *= root_weights
         out = np.empty((lam, len(steps), self.n_outputs, n))
         previous: FloatArray | None = None
         for t, basis in enumerate(steps):
@@ -161,29 +168,21 @@ class Network:
         np.matmul(c_in, inputs.factor, out=values.reshape(lam * nh, n))
         if previous is not None:
             values += np.matmul(rows[:, :, k : k + self.n_recurrent], previous)
-        first = k + self.n_recurrent  # column of nonlinear row 0
+        first = k + self.n_recurrent  # column of neuron row 0
         for level in self.levels:
             a, m, b = level.start, level.split, level.stop
-            pre = values[:, a:b] if a == 0 else _with_unit_block(rows, a, b, first) @ values[:, :b]
+            pre = values[:, a:b] if a == 0 else rows[:, a:b, first : first + b] @ values[:, :b]
             activate(self.hidden_activation, pre[:, : m - a], out=values[:, a:m])
             activate(self.output_activation, pre[:, m - a :], out=values[:, m:b])
         nl, b = self.n_nonlinear, self.n_nonlinear + self.n_final
         if self.scaled_outputs:
             if nl:
-                np.matmul(_with_unit_block(rows, nl, b, first), values[:, :b], out=outputs)
+                np.matmul(rows[:, nl:b, first : first + b], values[:, :b], out=outputs)
             else:
                 outputs[...] = values[:, :b]
         elif nl and self.n_final:
-            values[:, nl:b] = _with_unit_block(rows, nl, b, first) @ values[:, :b]
+            values[:, nl:b] = rows[:, nl:b, first : first + b] @ values[:, :b]
         return values
-
-
-def _with_unit_block(rows: FloatArray, a: int, b: int, first: int) -> FloatArray:
-    """``[rows[:, a:b, nonlinear 0..a) | I]``: ``(lam, b - a, b)``."""
-    out = np.zeros((rows.shape[0], b - a, b))
-    out[:, :, :a] = rows[:, a:b, first : first + a]
-    out[:, np.arange(b - a), np.arange(a, b)] = 1.0
-    return out
 
 
 def compile(genome: Genome) -> Network:
@@ -223,7 +222,7 @@ def compile(genome: Genome) -> Network:
 
     recurrent = sorted({int(i) for i in genome.id[genome.kind == RECURRENT]}, key=row.__getitem__)
     n_rec = len(recurrent)
-    n_cols = n_in + 1 + n_rec + nl
+    n_cols = n_in + 1 + n_rec + nh
     column = {nid: n_in + 1 + n_rec + row[nid] for nid in nonlinear}
     genes, gene_slots = [], []
     fold_nonlinear = False
