@@ -147,7 +147,18 @@ class Genome:
             raise ValueError(
                 f"with_weights: expected {self.weight.shape[0]} weights, got shape {w.shape}"
             )
-        return dataclasses.replace(self, weight=w)
+        bad = np.flatnonzero(~np.isfinite(w))
+        if bad.size:
+            raise ValueError(
+                f"invalid genome: non-finite weight: gene {bad[0]} has weight {w[bad[0]]}"
+            )
+        # The structure is unchanged and valid: share its arrays and parse, skip re-validation.
+        child = object.__new__(Genome)
+        for field in dataclasses.fields(self):
+            object.__setattr__(child, field.name, getattr(self, field.name))
+        object.__setattr__(child, "weight", _frozen(w, np.float64))
+        child.__dict__["layout"] = self.layout
+        return child
 
     def structure_key(self) -> tuple[object, ...]:
         """A hashable key equal for genomes of the same structure, whatever their weights.
