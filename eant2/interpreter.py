@@ -31,11 +31,12 @@ def reference_sequence(genome: Genome, X: ArrayLike) -> FloatArray:
     X = check_inputs(genome.n_inputs, X, ndim=3)
     previous: dict[int, FloatArray] = {}  # neuron id -> its output at the previous step
     steps = []
-    for x in X:
-        outputs: dict[int, FloatArray] = {}
-        stack = _interpret(genome, x, previous, outputs, 0, len(genome))
-        steps.append(np.stack(stack[::-1], axis=-1))  # stack[-1] is output 0
-        previous = outputs
+    with np.errstate(over="ignore", invalid="ignore"):  # inf and nan propagate, as in compile
+        for x in X:
+            outputs: dict[int, FloatArray] = {}
+            stack = _interpret(genome, x, previous, outputs, 0, len(genome))
+            steps.append(np.stack(stack[::-1], axis=-1))  # stack[-1] is output 0
+            previous = outputs
     return np.stack(steps)
 
 

@@ -127,6 +127,12 @@ class Network:
         return rows
 
     def _run(self, W: ArrayLike, steps: list[InputBasis]) -> FloatArray:
+        # Huge or non-finite weights and inputs propagate (inf, nan) to the outputs by design;
+        # the task maps those to its maximal badness, so numpy's warnings are noise here.
+        with np.errstate(over="ignore", invalid="ignore"):
+            return self._evaluate(W, steps)
+
+    def _evaluate(self, W: ArrayLike, steps: list[InputBasis]) -> FloatArray:
         weights = np.asarray(W, dtype=np.float64)
         if weights.ndim < 1 or weights.shape[-1] != self.n_weights:
             raise ValueError(

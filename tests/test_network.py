@@ -217,3 +217,17 @@ def test_prepared_inputs_follow_the_callers_array_when_it_changes() -> None:
     )
     X[3] -= 1.0
     np.testing.assert_allclose(net.forward(genome.weights, X), first, rtol=1e-12, atol=1e-12)
+
+
+def test_huge_and_non_finite_values_propagate_without_warnings() -> None:
+    genome = _grown(13, 30, False, ("identity", "identity"), n_inputs=4)
+    net = compile(genome)
+    X = np.random.default_rng(8).normal(size=(5, 4))
+    X[2, 1] = np.nan
+    W = np.full((2, len(genome)), 1e300)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = net.forward(W, X)
+        ref = reference_forward(genome.with_weights(W[0]), X)
+    assert not np.isfinite(out[:, 2]).any() and not np.isfinite(ref[2]).any()  # the nan input
+    assert not np.isfinite(out).all() and not np.isfinite(ref).all()  # overflow, not an error
