@@ -1,0 +1,37 @@
+# EANT2 (eant2.algorithm.EANT2Params): the paper's settings (Siebel, Krause & Sommer 2007, 4.2).
+# `generations` counts exploration generations: generation 0 (CMA-ES on the minimal network) is
+# part of init, step k is generation k, so 15 is the paper's Fig. 3 horizon.
+name: eant2
+generations: 15
+# structural exploration and selection: up to 30 individuals, 2 children each,
+# at most 1 copy of a structure and 2 similar ones (same hidden neurons)
+population_size: 30
+children_per_individual: 2
+max_copies: 1
+max_similar: 2
+# structural exploitation: 2 CMA-ES runs per child from the parent's weights, stopped when
+# max std < 0.00005 or after 500 iterations; popsize null = pycma's 4 + int(3 ln n);
+# sigma0 is not in the paper (0.1 .. 2 give the same fitness on the minimal network)
+cma_runs_per_child: 2
+cma_max_iterations: 500
+cma_std_tol: 5.0e-05
+cma_popsize: null
+cma_sigma0: 0.5
+# structural mutation (eant2.mutation.MutationParams): relative operator weights; the paper
+# names the operators, not their probabilities; recurrent jumpers are off, as in the paper
+mutation_add_subnetwork: 0.25
+mutation_add_connection: 0.25
+mutation_remove_connection: 0.25
+mutation_add_bias: 0.25
+mutation_add_recurrent: 0.0
+mutation_subnetwork_input_fraction: 0.5
+mutation_subnetwork_input_sd: 1.0
+hidden_activation: tanh
+output_activation: identity
+# where the CMA-ES runs go: serial | processes (local pool of n_workers) | ray (ray_address,
+# e.g. "auto" for a cluster started with `ray start`; null = a local Ray with n_workers CPUs)
+executor: serial
+n_workers: 2
+ray_address: null
+# a job whose worker process dies is retried this many times, then the run fails
+max_job_retries: 2

@@ -1,0 +1,308 @@
+"""EANT2 as an ``Algorithm``: the outer loop of Fig. 1 (paper, sections 2.2 and 4.2).
+
+Generations, steps and metrics. ``init`` builds the minimal initial network (each output
+neuron on all inputs, computing the zero function) and runs **generation 0** on it:
+structural exploitation only (``cma_runs_per_child`` CMA-ES runs, the better kept). Every
+``step`` is then one exploration generation: the k-th call makes **generation k** - every
+individual spawns ``children_per_individual`` children by structural mutation, each child's
+weights are optimised by ``cma_runs_per_child`` independent CMA-ES runs started at the
+parent's weights (the better kept), and selection picks up to ``population_size`` of parents
+and children (``eant2.selection``).
+
+So the metrics returned by the k-th step describe the population *after k exploration
+generations*; the pipeline logs them at MLflow step k - 1 and the report's
+``generation = step + 1`` is k - the same counting as NEAT's generations and the paper's
+"after 5 generations" (Fig. 3). The paper's 15 generations are ``generations: 15``. Generation
+0 is part of ``init`` (two small CMA-ES runs), so its time is not in the pipeline's
+``wall_time_s`` and it has no metric row of its own.
+
+Metrics (per step): ``best_fitness``, ``mean_fitness`` (population after selection),
+``best_size`` (genes = weights), ``best_hidden`` (hidden neurons), ``test_fitness`` (of the
+best on the test start poses), ``evaluations`` (cumulative training-fitness evaluations since
+generation 0, each run's start vector included), ``cma_iterations`` (this generation, all
+runs), ``population_size`` and ``generation`` (k).
+
+Determinism: ``init`` draws the run's entropy from the given Generator once; every random
+choice afterwards comes from ``SeedSequence(entropy, spawn_key=(generation, ...))``
+(``eant2.exploration``), so a run depends only on its seed and parameters - not on the
+executor, the number of workers, job order, or whether it was resumed from a checkpoint (the
+state is a frozen, picklable dataclass; the task is part of it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import weakref
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from eant2.cmaes import CMAESResult, CMAESSettings
+from eant2.exploration import (
+    OptimiseJob,
+    keep_better,
+    make_jobs,
+    mutation_rng,
+    optimise,
+    spawn_children,
+)
+from eant2.genes import ACTIVATIONS
+from eant2.genome import Genome, minimal
+from eant2.mutation import OPERATOR_NAMES, MutationParams
+from eant2.network import Network, compile
+from eant2.parallel import EXECUTORS, Executor, make_executor
+from eant2.protocol import ALGORITHMS, FloatArray, Metrics, Task
+from eant2.selection import Individual, select
+
+__all__ = ["EANT2", "EANT2Params", "EANT2State", "GenomeController", "population_metrics"]
+
+_M = MutationParams  # its defaults are ours
+_MUTATION_FIELDS = tuple(f.name for f in dataclasses.fields(MutationParams))
+
+
+@dataclasses.dataclass(frozen=True)
+class EANT2Params:
+    """EANT2's parameters; defaults are the paper's (section 4.2) where it gives them.
+
+    Not in the paper (our choices): ``cma_sigma0``, the mutation operators' probabilities
+    (``eant2.mutation``: the paper names the operators only), ``max_job_retries`` and the
+    executor settings. ``cma_popsize`` None means pycma's ``4 + int(3 ln n)``.
+    """
+
+    population_size: int = 30
+    children_per_individual: int = 2
+    cma_runs_per_child: int = 2
+    cma_max_iterations: int = 500
+    cma_std_tol: float = 5e-5
+    cma_popsize: int | None = None
+    cma_sigma0: float = CMAESSettings.sigma0
+    max_copies: int = 1
+    max_similar: int = 2
+    mutation_add_subnetwork: float = _M.add_subnetwork
+    mutation_add_connection: float = _M.add_connection
+    mutation_remove_connection: float = _M.remove_connection
+    mutation_add_bias: float = _M.add_bias
+    mutation_add_recurrent: float = _M.add_recurrent
+    mutation_subnetwork_input_fraction: float = _M.subnetwork_input_fraction
+    mutation_subnetwork_input_sd: float = _M.subnetwork_input_sd
+    hidden_activation: str = "tanh"
+    output_activation: str = "identity"
+    executor: str = "serial"
+    n_workers: int = 2
+    ray_address: str | None = None
+    max_job_retries: int = 2
+
+    def __post_init__(self) -> None:
+        for name, low in (
+            ("population_size", 1),
+            ("children_per_individual", 1),
+            ("cma_runs_per_child", 1),
+            ("cma_max_iterations", 1),
+            ("max_copies", 1),
+            ("max_similar", 1),
+            ("n_workers", 1),
+            ("max_job_retries", 0),
+        ):
+            _check_int(name, getattr(self, name), low)
+        if self.cma_popsize is not None:
+            _check_int("cma_popsize", self.cma_popsize, 2, "None or ")
+        for name in ("cma_std_tol", "mutation_subnetwork_input_sd", "cma_sigma0"):
+            _check_number(name, getattr(self, name), positive=name == "cma_sigma0")
+        for name in _MUTATION_FIELDS:
+            _check_number(f"mutation_{name}", getattr(self, f"mutation_{name}"))
+        fraction = self.mutation_subnetwork_input_fraction
+        if not 0 < fraction <= 1:
+            name = "mutation_subnetwork_input_fraction"
+            raise ValueError(f"EANT2Params.{name} must be in (0, 1], got {fraction!r}")
+        operators = [f"mutation_{f}" for f in OPERATOR_NAMES]
+        if sum(getattr(self, f) for f in operators) <= 0:
+            raise ValueError(f"EANT2Params: at least one of {', '.join(operators)} must be > 0")
+        for name in ("hidden_activation", "output_activation"):
+            _check_choice(name, getattr(self, name), ACTIVATIONS)
+        _check_choice("executor", self.executor, EXECUTORS)
+        if self.ray_address is not None and not isinstance(self.ray_address, str):
+            raise ValueError(
+                f"EANT2Params.ray_address must be None or a string, got {self.ray_address!r}"
+            )
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class EANT2State:
+    """Everything a run needs to continue (picklable: it is the checkpoint).
+
+    ``generation`` is the number of the *next* generation (1 after ``init``);
+    ``population`` is ranked, best first; ``evaluations`` is cumulative.
+    """
+
+    task: Task
+    entropy: tuple[int, ...]
+    generation: int
+    population: tuple[Individual, ...]
+    evaluations: int
+
+
+@dataclasses.dataclass(frozen=True)
+class GenomeController:
+    """The controller of a genome: inputs ``(N, n_inputs)`` -> moves ``(N, n_outputs)``."""
+
+    genome: Genome
+
+    @functools.cached_property
+    def network(self) -> Network:
+        return compile(self.genome)
+
+    def __call__(self, X: FloatArray) -> FloatArray:
+        return self.network.forward(self.genome.weights, X)
+
+
+def population_metrics(state: EANT2State) -> Metrics:
+    """The metrics of a state's population (all of a step's but ``cma_iterations``)."""
+    best = state.population[0]
+    test = state.task.test_fitness(GenomeController(best.genome)(state.task.test_inputs))
+    return {
+        "best_fitness": float(best.fitness),
+        "mean_fitness": float(np.mean([ind.fitness for ind in state.population])),
+        "best_size": float(len(best.genome)),
+        "best_hidden": float(len(best.genome.hidden_neurons())),
+        "test_fitness": float(test),
+        "evaluations": float(state.evaluations),
+        "population_size": float(len(state.population)),
+        "generation": float(state.generation - 1),  # the one just made
+    }
+
+
+@ALGORITHMS.register("eant2", EANT2Params)
+class EANT2:
+    """EANT2 (see the module docstring). Holds the executor, reused across generations."""
+
+    def __init__(self, params: EANT2Params) -> None:
+        self.params = params
+        self.mutation = MutationParams(
+            **{f: getattr(params, f"mutation_{f}") for f in _MUTATION_FIELDS}
+        )
+        self.cma = CMAESSettings(
+            sigma0=params.cma_sigma0,
+            std_tol=params.cma_std_tol,
+            max_iterations=params.cma_max_iterations,
+            popsize=params.cma_popsize,
+        )
+        self._executor: Executor[OptimiseJob, CMAESResult] | None = None
+        self._executor_task: Task | None = None
+        self._finalizer: Any = None
+
+    # -- the protocol -------------------------------------------------------------------------
+
+    def init(self, task: Task, rng: np.random.Generator) -> EANT2State:
+        """The minimal network after generation 0 (its structural exploitation)."""
+        genome = minimal(
+            task.n_inputs,
+            task.n_outputs,
+            hidden=self.params.hidden_activation,
+            output=self.params.output_activation,
+        )
+        entropy = tuple(int(x) for x in rng.integers(0, 2**32, size=4, dtype=np.uint64))
+        population, results = self._exploit(task, [genome], [], entropy, 0)
+        return EANT2State(task, entropy, 1, population, sum(r.evaluations for r in results))
+
+    def step(self, state: EANT2State) -> tuple[EANT2State, Metrics]:
+        """Exploration generation ``state.generation``: mutate, exploit, select."""
+        g = state.generation
+        children = spawn_children(
+            state.population,
+            self.params.children_per_individual,
+            mutation_rng(state.entropy, g),
+            self.mutation,
+        )
+        population, results = self._exploit(
+            state.task, children, state.population, state.entropy, g
+        )
+        evaluations = state.evaluations + sum(r.evaluations for r in results)
+        new_state = EANT2State(state.task, state.entropy, g + 1, population, evaluations)
+        return new_state, self._metrics(new_state, results)
+
+    def _exploit(
+        self,
+        task: Task,
+        structures: Sequence[Genome],
+        parents: Sequence[Individual],
+        entropy: tuple[int, ...],
+        generation: int,
+    ) -> tuple[tuple[Individual, ...], list[CMAESResult]]:
+        """Optimise ``structures`` (all jobs at once on the executor), then select among
+        parents and the optimised structures."""
+        runs = self.params.cma_runs_per_child
+        jobs = make_jobs(structures, runs, self.cma, entropy, generation)
+        results = self._executor_for(task).map(jobs)
+        population = select(
+            [*parents, *keep_better(structures, runs, results)],
+            size=self.params.population_size,
+            max_copies=self.params.max_copies,
+            max_similar=self.params.max_similar,
+        )
+        return population, results
+
+    def best(self, state: EANT2State) -> GenomeController:
+        return GenomeController(state.population[0].genome)
+
+    # -- helpers ------------------------------------------------------------------------------
+
+    def _metrics(self, state: EANT2State, results: Sequence[CMAESResult]) -> Metrics:
+        return {
+            **population_metrics(state),
+            "cma_iterations": float(sum(r.iterations for r in results)),
+        }
+
+    def _executor_for(self, task: Task) -> Executor[OptimiseJob, CMAESResult]:
+        """The executor for ``task``: created on first use, reused while the task is the same
+        object (a resumed state brings a new task object, hence one new executor)."""
+        if self._executor is None or self._executor_task is not task:
+            self.close()
+            executor = make_executor(
+                self.params.executor,
+                optimise,
+                task,
+                n_workers=self.params.n_workers,
+                ray_address=self.params.ray_address,
+                max_retries=self.params.max_job_retries,
+                describe=OptimiseJob.describe,
+            )
+            self._executor, self._executor_task = executor, task
+            self._finalizer = weakref.finalize(self, executor.close)
+        return self._executor
+
+    @property
+    def executor(self) -> Executor[OptimiseJob, CMAESResult] | None:
+        """The executor in use (None before the first generation or after ``close``)."""
+        return self._executor
+
+    def close(self) -> None:
+        """Shut the executor down (worker pool or Ray); the next step starts a new one."""
+        if self._finalizer is not None:
+            self._finalizer()
+        self._executor = self._executor_task = self._finalizer = None
+
+    def __enter__(self) -> EANT2:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _check_int(name: str, value: object, low: int, prefix: str = "") -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"EANT2Params.{name} must be {prefix}an integer >= {low}, got {value!r}")
+
+
+def _check_number(name: str, value: object, positive: bool = False) -> None:
+    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or value < 0 or (positive and value == 0):  # type: ignore[operator]
+        bound = "> 0" if positive else ">= 0"
+        raise ValueError(f"EANT2Params.{name} must be a finite number {bound}, got {value!r}")
+
+
+def _check_choice(name: str, value: object, allowed: Sequence[str]) -> None:
+    if value not in allowed:
+        raise ValueError(f"EANT2Params.{name} must be one of {', '.join(allowed)}; got {value!r}")

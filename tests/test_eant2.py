@@ -1,0 +1,205 @@
+"""EANT2 on the benchmark: a small seeded run improves, is reproducible, leaves global state
+and the disk alone, gives the same result on every executor, survives a killed worker, and
+continues exactly from a checkpoint."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import os
+import random
+import signal
+import threading
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from eant2.algorithm import EANT2, EANT2Params, EANT2State
+from eant2.checkpoint import load_checkpoint, save_checkpoint
+from eant2.parallel import ProcessExecutor
+from eant2.protocol import ALGORITHMS, METRIC_NAMES
+from eant2.tasks.visual_servoing import load_task
+
+NO_MOVE = -0.85
+SMALL = {"population_size": 4, "cma_max_iterations": 15}
+GENERATIONS = 3
+
+pytestmark = pytest.mark.timeout(300)
+
+
+@pytest.fixture(scope="module")
+def task() -> Any:
+    return load_task()
+
+
+def run(
+    task: Any, seed: int, generations: int = GENERATIONS, **params: Any
+) -> tuple[EANT2State, list[dict[str, float]], EANT2State]:
+    """(state after init, metrics of each generation, final state)."""
+    with EANT2(EANT2Params(**{**SMALL, **params})) as algo:
+        first = state = algo.init(task, np.random.default_rng(seed))
+        history = []
+        for _ in range(generations):
+            state, metrics = algo.step(state)
+            history.append(metrics)
+    return first, history, state
+
+
+def summary(state: EANT2State) -> list[tuple[Any, float]]:
+    """What a state is, comparably: every individual's genome JSON and fitness, in order."""
+    return [(ind.genome.to_dict(), ind.fitness) for ind in state.population] + [
+        ("generation", state.generation),
+        ("evaluations", state.evaluations),
+    ]
+
+
+@pytest.fixture(scope="module")
+def reference(task: Any) -> tuple[EANT2State, list[dict[str, float]], EANT2State]:
+    return run(task, seed=0)
+
+
+def test_paper_defaults_and_registry() -> None:
+    p = EANT2Params()
+    assert (p.population_size, p.children_per_individual, p.cma_runs_per_child) == (30, 2, 2)
+    assert (p.cma_max_iterations, p.cma_std_tol, p.cma_popsize) == (500, 5e-5, None)
+    assert (p.max_copies, p.max_similar) == (1, 2)
+    algo = ALGORITHMS["eant2"].build(population_size=5, executor="serial")
+    assert isinstance(algo, EANT2) and algo.params.population_size == 5
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("population_size", 0, "population_size must be an integer >= 1, got 0"),
+        ("cma_runs_per_child", 1.5, "cma_runs_per_child must be an integer >= 1"),
+        ("cma_popsize", 1, "cma_popsize must be None or an integer >= 2"),
+        ("cma_sigma0", 0.0, "cma_sigma0 must be a finite number > 0"),
+        ("cma_std_tol", float("nan"), "cma_std_tol must be a finite number >= 0"),
+        ("mutation_add_bias", -1.0, "mutation_add_bias must be a finite number >= 0"),
+        ("mutation_subnetwork_input_fraction", 0.0, r"must be in \(0, 1\]"),
+        ("executor", "threads", "executor must be one of serial, processes, ray; got 'threads'"),
+        ("hidden_activation", "relu", "hidden_activation must be one of identity, tanh, sigmoid"),
+        ("max_job_retries", -1, "max_job_retries must be an integer >= 0"),
+    ],
+)
+def test_bad_params_name_the_field(field: str, value: Any, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        EANT2Params(**{field: value})
+
+
+def test_all_operators_off_is_refused() -> None:
+    off = {f"mutation_{op}": 0.0 for op in ("add_subnetwork", "add_connection", "add_bias")}
+    with pytest.raises(ValueError, match="at least one of mutation_add_subnetwork"):
+        EANT2Params(**off, mutation_remove_connection=0.0)
+
+
+def test_small_run_improves_monotonically_and_well_beyond_no_move(
+    task: Any, reference: tuple[EANT2State, list[dict[str, float]], EANT2State]
+) -> None:
+    first, history, final = reference
+    best = [first.population[0].fitness] + [m["best_fitness"] for m in history]
+    assert all(b >= a for a, b in itertools.pairwise(best)), best
+    assert best[-1] > best[0] and best[-1] > NO_MOVE + 0.4  # from -0.85 to better than -0.45
+    for k, m in enumerate(history, start=1):
+        assert set(METRIC_NAMES) <= set(m) and m["generation"] == k
+        assert m["mean_fitness"] <= m["best_fitness"] and np.isfinite(m["test_fitness"])
+        assert 1 <= m["population_size"] <= SMALL["population_size"] and m["cma_iterations"] > 0
+    evaluations = [first.evaluations] + [m["evaluations"] for m in history]
+    assert all(b > a for a, b in itertools.pairwise(evaluations))
+    # the metrics describe the final population; the controller is the best genome
+    top = final.population[0]
+    assert history[-1]["best_size"] == len(top.genome)
+    assert history[-1]["best_hidden"] == len(top.genome.hidden_neurons())
+    moves = EANT2(EANT2Params()).best(final)(task.inputs)
+    assert moves.shape == (task.n_tasks, 3)
+    assert task.fitness(moves) == pytest.approx(top.fitness, abs=1e-12)
+    # selection: ranked, no structure twice, at most two similar
+    fitness = [ind.fitness for ind in final.population]
+    assert fitness == sorted(fitness, reverse=True)
+    assert max(Counter(i.genome.structure_key() for i in final.population).values()) == 1
+    assert max(Counter(i.genome.hidden_neurons() for i in final.population).values()) <= 2
+
+
+def test_same_seed_same_history_other_seed_other(
+    task: Any,
+    reference: tuple[EANT2State, list[dict[str, float]], EANT2State],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    numpy_before = np.random.get_state()  # noqa: NPY002 - read to check it is untouched
+    python_before = random.getstate()
+    _, history, final = run(task, seed=0)
+    _, other_history, _ = run(task, seed=1, generations=1)
+    numpy_after = np.random.get_state()  # noqa: NPY002
+    assert history == reference[1] and summary(final) == summary(reference[2])
+    assert other_history[0] != history[0]
+    assert numpy_before[0] == numpy_after[0] and numpy_before[2:] == numpy_after[2:]
+    np.testing.assert_array_equal(numpy_before[1], numpy_after[1])
+    assert random.getstate() == python_before
+    assert list(tmp_path.iterdir()) == []  # pycma wrote nothing
+
+
+def test_processes_executor_gives_identical_results(
+    task: Any, reference: tuple[EANT2State, list[dict[str, float]], EANT2State]
+) -> None:
+    _, history, final = run(task, seed=0, executor="processes", n_workers=2)
+    assert history == reference[1] and summary(final) == summary(reference[2])
+
+
+def test_ray_executor_gives_identical_results(
+    task: Any, reference: tuple[EANT2State, list[dict[str, float]], EANT2State]
+) -> None:
+    pytest.importorskip("ray")
+    _, history, final = run(task, seed=0, generations=2, executor="ray", n_workers=2)
+    assert history == reference[1][:2]
+    _, _, serial_two = run(task, seed=0, generations=2)
+    assert summary(final) == summary(serial_two)
+
+
+def test_resume_from_a_checkpoint_continues_exactly(
+    task: Any, reference: tuple[EANT2State, list[dict[str, float]], EANT2State], tmp_path: Path
+) -> None:
+    meta = {"algorithm": "eant2", "fingerprint": "test"}
+    with EANT2(EANT2Params(**SMALL)) as algo:
+        state = algo.init(task, np.random.default_rng(0))
+        for _ in range(GENERATIONS - 1):
+            state, _ = algo.step(state)
+        save_checkpoint(tmp_path / "run.ckpt", state, meta)
+    del state  # "killed" after generation 2
+    restored, _ = load_checkpoint(tmp_path / "run.ckpt", "eant2", "test")
+    with EANT2(EANT2Params(**SMALL)) as algo:
+        final, metrics = algo.step(restored)
+    assert metrics == reference[1][-1]
+    assert summary(final) == summary(reference[2])
+
+
+def test_worker_killed_mid_job_does_not_change_the_result(task: Any) -> None:
+    params = {"cma_max_iterations": 150, "population_size": 2}
+    _, undisturbed, undisturbed_final = run(task, seed=3, generations=1, **params)
+    with EANT2(EANT2Params(**{**SMALL, **params, "executor": "processes"})) as algo:
+        state = algo.init(task, np.random.default_rng(3))
+        executor = algo.executor
+        assert isinstance(executor, ProcessExecutor)
+        out: list[Any] = []
+        runner = threading.Thread(target=lambda: out.append(algo.step(state)))
+        runner.start()
+        time.sleep(0.3)  # generation 1's four CMA-ES runs are under way
+        os.kill(executor.worker_pids()[0], signal.SIGKILL)
+        runner.join(timeout=120)
+        assert not runner.is_alive()
+        assert executor.restarts == 1  # the kill hit the running generation
+    final, metrics = out[0]
+    assert metrics == undisturbed[0]
+    assert summary(final) == summary(undisturbed_final)
+
+
+def test_state_is_a_frozen_dataclass(
+    reference: tuple[EANT2State, list[dict[str, float]], EANT2State],
+) -> None:
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        reference[2].generation = 0  # type: ignore[misc]
