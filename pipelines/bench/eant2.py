@@ -1,0 +1,232 @@
+"""EANT2 speed: one generation at the paper's settings, and where a CMA-ES iteration's time goes.
+
+Figures (``python -m pipelines.bench --only eant2``; BLAS limited to one thread by the runner):
+
+- ``iteration``: per CMA-ES iteration at ``n`` weights (83, the paper's mean size at
+  generation 15) with pycma's population ``4 + int(3 ln n)``: network evaluation
+  (``net.forward`` on the 1023 training inputs, plus ``task.fitness``) against pycma's
+  bookkeeping (ask/tell through ``eant2.cmaes.maximise`` on a fitness costing microseconds).
+  Measured side by side in one process; ``evaluation_over_pycma`` < 1 means evaluation is the
+  smaller part.
+- ``generation``: wall time of one exploration generation (``EANT2.step``) at the paper's
+  settings (population 30, 2 children, 2 CMA-ES runs each = 120 runs of up to 500 iterations)
+  on the processes executor with 2 workers, from a synthetic population of 30 distinct
+  structures of 40..83 genes grown by the mutation operators (weights those of the zero
+  function). The time includes starting the worker pool (about a second).
+
+``quick`` shrinks both (fewer repetitions; population 3, 10 iterations) for tests.
+
+``python -m pipelines.bench.eant2 --reference`` makes the committed reference run instead: the
+paper's settings for ``--generations`` (15) exploration generations with ``--seed`` (0; the
+same Generator as ``pipelines.run``'s ``seed=0``), writing one CSV row per generation
+(generation 0 = after ``init``) and the best genome as JSON after each one
+(``reports/reference/eant2_paper_seed0.csv`` / ``.json``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import os
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from eant2.algorithm import EANT2, EANT2Params, EANT2State, population_metrics
+from eant2.cmaes import CMAESSettings, default_popsize, maximise
+from eant2.genome import Genome, minimal
+from eant2.mutation import MutationParams, mutate
+from eant2.network import compile
+from eant2.selection import Individual
+from eant2.tasks.visual_servoing import load_task
+
+#: grow structures only (no connection removal) so a target size is reached quickly
+_GROW = MutationParams(remove_connection=0.0)
+
+
+def grown(size: int, rng: np.random.Generator) -> Genome:
+    """A genome of at least ``size`` genes, mutated from the minimal network."""
+    genome = minimal(10, 3)
+    while len(genome) < size:
+        genome = mutate(genome, rng, _GROW)
+    return genome
+
+
+def _seconds_per_call(fn: Any, repeats: int) -> float:
+    """Median wall time of ``fn()`` over ``repeats`` rounds of 10 calls."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(10):
+            fn()
+        times.append((time.perf_counter() - start) / 10)
+    return float(np.median(times))
+
+
+def iteration_split(task: Any, n: int, repeats: int, iterations: int) -> dict[str, float]:
+    """Per CMA-ES iteration at about ``n`` weights: evaluation vs pycma's ask/tell (ms)."""
+    rng = np.random.default_rng(0)
+    genome = grown(n, rng)
+    net, lam = compile(genome), default_popsize(len(genome))
+    W = genome.weights + 0.01 * rng.standard_normal((lam, len(genome)))
+    moves = net.forward(W, task.inputs)
+    forward = _seconds_per_call(lambda: net.forward(W, task.inputs), repeats)
+    fitness = _seconds_per_call(lambda: task.fitness(moves), repeats)
+
+    def cheap(X: np.ndarray) -> np.ndarray:  # microseconds: what remains is pycma
+        return -np.sum(X**2, axis=1)
+
+    settings = CMAESSettings(std_tol=0.0, max_iterations=iterations)
+    start = time.perf_counter()
+    result = maximise(cheap, genome.weights + 1.0, rng, settings)
+    pycma = (time.perf_counter() - start) / result.iterations
+    evaluation = forward + fitness
+    return {
+        "n_weights": float(len(genome)),
+        "popsize": float(lam),
+        "forward_ms": 1e3 * forward,
+        "fitness_ms": 1e3 * fitness,
+        "evaluation_ms": 1e3 * evaluation,
+        "pycma_ask_tell_ms": 1e3 * pycma,
+        "evaluation_over_pycma": evaluation / pycma,
+    }
+
+
+def generation_time(
+    task: Any, population_size: int, max_iterations: int, n_workers: int
+) -> dict[str, float]:
+    """Wall time of one ``EANT2.step`` on a synthetic population (module docstring)."""
+    rng = np.random.default_rng(1)
+    sizes = np.linspace(40, 83, population_size).astype(int)
+    population = []
+    seen: set[object] = set()
+    for size in sizes:
+        genome = grown(int(size), rng)
+        while genome.structure_key() in seen:
+            genome = mutate(genome, rng, _GROW)
+        seen.add(genome.structure_key())
+        population.append(Individual(genome, -0.85))
+    state = EANT2State(task, (1, 2, 3, 4), 5, tuple(population), 0)
+    params = EANT2Params(
+        population_size=population_size,
+        cma_max_iterations=max_iterations,
+        executor="processes",
+        n_workers=n_workers,
+    )
+    with EANT2(params) as algo:
+        start = time.perf_counter()
+        _, metrics = algo.step(state)
+        wall = time.perf_counter() - start
+    runs = population_size * params.children_per_individual * params.cma_runs_per_child
+    return {
+        "population_size": float(population_size),
+        "n_workers": float(n_workers),
+        "cma_max_iterations": float(max_iterations),
+        "cma_runs": float(runs),
+        "cma_iterations": metrics["cma_iterations"],
+        "mean_parent_genes": float(np.mean([len(i.genome) for i in population])),
+        "wall_s": wall,
+        "ms_per_cma_iteration_per_worker": 1e3 * wall * n_workers / metrics["cma_iterations"],
+    }
+
+
+def run(quick: bool) -> dict[str, Any]:
+    task = load_task()
+    return {
+        "iteration": iteration_split(
+            task, n=83, repeats=3 if quick else 20, iterations=20 if quick else 300
+        ),
+        "generation": generation_time(
+            task,
+            population_size=3 if quick else 30,
+            max_iterations=10 if quick else 500,
+            n_workers=2,
+        ),
+    }
+
+
+COLUMNS = (
+    "generation",
+    "best_fitness",
+    "mean_fitness",
+    "best_size",
+    "best_hidden",
+    "test_fitness",
+    "evaluations",
+    "cma_iterations",
+    "population_size",
+    "generation_wall_s",
+    "wall_time_s",
+)
+
+
+def reference_run(stem: Path, seed: int, generations: int, params: EANT2Params) -> None:
+    """The paper-setting run (module docstring); files are rewritten as it goes."""
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    csv_path, json_path = stem.with_suffix(".csv"), stem.with_suffix(".json")
+    commit = subprocess.run(
+        ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=False
+    ).stdout.strip()
+    task = load_task()
+    started = time.perf_counter()
+    with threadpool_limits(limits=1), EANT2(params) as algo, csv_path.open("w") as out:
+        writer = csv.DictWriter(out, fieldnames=COLUMNS, extrasaction="ignore")
+        writer.writeheader()
+        clock = time.perf_counter()
+        state = algo.init(task, np.random.default_rng(np.random.SeedSequence(seed)))
+        metrics = {**population_metrics(state), "cma_iterations": float("nan")}
+        for generation in range(generations + 1):
+            if generation > 0:
+                clock = time.perf_counter()
+                state, metrics = algo.step(state)
+            now = time.perf_counter()
+            row = {**metrics, "generation_wall_s": now - clock, "wall_time_s": now - started}
+            writer.writerow(row)
+            out.flush()
+            best = state.population[0]
+            record = {
+                "seed": seed,
+                "git_commit": commit,
+                "params": dataclasses.asdict(params),
+                "generation": generation,
+                "metrics": row,
+                "genome": best.genome.to_dict(),
+            }
+            tmp = json_path.with_suffix(".json.tmp")
+            tmp.write_text(json.dumps(record, indent=1) + "\n")
+            os.replace(tmp, json_path)
+            print(f"generation {generation}: {row}", flush=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m pipelines.bench.eant2")
+    parser.add_argument("--reference", action="store_true", help="make the reference run")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--generations", type=int, default=15)
+    parser.add_argument("--executor", default="processes")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--population", type=int, default=30, help="(smaller for a smoke test)")
+    parser.add_argument("--max-iterations", type=int, default=500, help="(likewise)")
+    parser.add_argument("--out", type=Path, default=Path("reports/reference/eant2_paper_seed0"))
+    args = parser.parse_args(argv)
+    if not args.reference:
+        print(json.dumps(run(quick=False), indent=2))
+        return 0
+    params = EANT2Params(
+        population_size=args.population,
+        cma_max_iterations=args.max_iterations,
+        executor=args.executor,
+        n_workers=args.workers,
+    )
+    reference_run(args.out, args.seed, args.generations, params)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
