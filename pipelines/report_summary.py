@@ -1,0 +1,237 @@
+"""What the report states in numbers: per-run final values, per-algorithm statistics, the paper's.
+
+Paper: Siebel, Krause & Sommer (DAGM 2007), section 4.3 and Fig. 3. The paper's numbers are
+facts of the paper, so they live here as constants, each with the sentence it comes from.
+
+Choices (issue 7 leaves them open; a reader of the report needs them to be fixed and stated):
+
+- A run's *final* value of a metric is its last logged value (a failed run: where it stopped).
+- Statistics per algorithm (mean, sample sd, n) are over its runs with status FINISHED; runs that
+  did not finish are flagged and listed, not averaged in (their histories end early, which would
+  bias a mean at the final generation). An algorithm with no finished run falls back to all runs
+  and says so.
+- A *level* is an algorithm all of whose runs have exactly one generation (the Image Jacobian,
+  no movement): drawn as a horizontal line or a point, never as a one-point curve.
+- The reference lines of Fig. 3 (no movement, Image Jacobian) take the mean final best fitness of
+  those baselines' runs when the selection has them, else the paper's value; the label says which.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from pipelines.report_data import HISTORY_METRICS
+
+ALGORITHM_ORDER: tuple[str, ...] = ("eant2", "neat", "jacobian", "no_move")
+LABELS: dict[str, str] = {
+    "eant2": "EANT2",
+    "neat": "NEAT",
+    "jacobian": "Image Jacobian",
+    "no_move": "no movement",
+}
+#: The reference lines of Fig. 3, bottom to top.
+REFERENCE_ALGORITHMS: tuple[str, ...] = ("no_move", "jacobian")
+FINAL = [f"final_{m}" for m in HISTORY_METRICS]
+
+
+@dataclasses.dataclass(frozen=True)
+class PaperValue:
+    """One number the paper reports; ``generation`` None when it names none."""
+
+    algorithm: str
+    metric: str
+    generation: int | None
+    value: float
+    text: str
+
+
+PAPER_VALUES: tuple[PaperValue, ...] = (
+    # "After 5 generations the average best individual has a fitness of -0.27, which increases
+    # to -0.23 at generation 15." / "The mean size at generation 5 is 55 ... 83 at generation 15"
+    PaperValue("eant2", "best_fitness", 5, -0.27, "mean best fitness, generation 5"),
+    PaperValue("eant2", "best_fitness", 15, -0.23, "mean best fitness, generation 15"),
+    PaperValue("eant2", "best_size", 5, 55.0, "mean size, generation 5"),
+    PaperValue("eant2", "best_size", 15, 83.0, "mean size, generation 15"),
+    # "after around 25,000 generations the fitness values in NEAT reach -0.33 (better runs) and
+    # -0.38 (worse runs)" / "The best performing network has 17 genes" (runs stopped at 100,000)
+    PaperValue("neat", "best_fitness", 25_000, -0.33, "better runs, ~25,000 generations"),
+    PaperValue("neat", "best_fitness", 25_000, -0.38, "worse runs, ~25,000 generations"),
+    PaperValue("neat", "best_size", 100_000, 17.0, "best network, 2 hidden; at 100,000"),
+    # "a standard method [15] yields a fitness of -0.61" / "the initial -0.85"
+    PaperValue("jacobian", "best_fitness", None, -0.61, "undamped Image-Jacobian step"),
+    PaperValue("no_move", "best_fitness", None, -0.85, "no movement"),
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class Reference:
+    """A horizontal reference level: ``source`` is ``"paper"`` or ``"runs (n=k)"``."""
+
+    algorithm: str
+    value: float
+    source: str
+
+    @property
+    def label(self) -> str:
+        return f"{label(self.algorithm)} {self.value:.3f} ({self.source})"
+
+
+def label(algorithm: str) -> str:
+    return LABELS.get(algorithm, algorithm)
+
+
+def order(algorithms: Iterable[str]) -> list[str]:
+    """The paper's order (EANT2, NEAT, Image Jacobian, no movement), then the rest by name."""
+    names = set(algorithms)
+    known = [a for a in ALGORITHM_ORDER if a in names]
+    return known + sorted(names - set(known))
+
+
+def paper_values(algorithm: str, metric: str | None = None) -> list[PaperValue]:
+    return [p for p in PAPER_VALUES if p.algorithm == algorithm and metric in (None, p.metric)]
+
+
+def run_summary(runs: pd.DataFrame, history: pd.DataFrame) -> pd.DataFrame:
+    """One row per run: ids, tags, ``generations`` logged, ``final_<metric>``, ``flag``."""
+    grouped = history.groupby("run_id", sort=False)
+    finals = grouped[list(HISTORY_METRICS)].last()  # last non-NaN value of each metric
+    finals.columns = FINAL
+    counts = grouped["generation"].agg(generations="count", last_generation="max")
+    per_run = runs.join(counts, on="run_id").join(finals, on="run_id")
+    per_run["generations"] = per_run["generations"].fillna(0).astype("int64")
+    per_run["last_generation"] = per_run["last_generation"].fillna(0).astype("int64")
+    planned = pd.to_numeric(
+        per_run.get("params.algorithm.generations", pd.Series(np.nan, per_run.index)),
+        errors="coerce",
+    )
+    per_run["planned_generations"] = planned.astype("Float64")
+    per_run["flag"] = [
+        _flag(status, last, plan)
+        for status, last, plan in zip(
+            per_run["status"], per_run["last_generation"], planned, strict=True
+        )
+    ]
+    return per_run
+
+
+def _flag(status: str, last: int, planned: float) -> str:
+    of = f" of {int(planned)}" if np.isfinite(planned) else ""
+    if status != "FINISHED":
+        return f"{status} after {last}{of} generations"
+    if np.isfinite(planned) and last < planned:
+        return f"stopped after {last}{of} generations"
+    return ""
+
+
+def basis(per_run: pd.DataFrame) -> pd.DataFrame:
+    """The runs statistics are taken over: per algorithm its FINISHED runs, else all of them."""
+    finished = per_run.groupby("algorithm")["finished"].transform("any")
+    return per_run[per_run["finished"] | ~finished]
+
+
+def level_algorithms(per_run: pd.DataFrame) -> list[str]:
+    """Algorithms every run of which has exactly one generation (drawn as levels)."""
+    single = per_run.groupby("algorithm")["generations"].max() == 1
+    return order(single.index[single])
+
+
+def curve_algorithms(per_run: pd.DataFrame) -> list[str]:
+    """Algorithms drawn as curves over generations (every one that is not a level)."""
+    levels = set(level_algorithms(per_run))
+    return [a for a in order(per_run["algorithm"]) if a not in levels]
+
+
+def algorithm_summary(per_run: pd.DataFrame, history: pd.DataFrame) -> pd.DataFrame:
+    """One row per algorithm: counts and the mean and sd of each final metric (basis runs)."""
+    base = basis(per_run)
+    rows = []
+    for algorithm in order(per_run["algorithm"]):
+        mine = per_run[per_run["algorithm"] == algorithm]
+        used = base[base["algorithm"] == algorithm]
+        row: dict[str, Any] = {
+            "algorithm": algorithm,
+            "label": label(algorithm),
+            "runs": len(mine),
+            "finished": int(mine["finished"].sum()),
+            "n": len(used),
+            "seeds": sorted(int(s) for s in mine["seed"].dropna()),
+            "generations": int(mine["last_generation"].max()),
+            "basis": "finished runs" if mine["finished"].any() else "unfinished runs only",
+        }
+        for column in FINAL:
+            values = used[column].dropna().to_numpy(dtype=np.float64)
+            row[f"{column}_mean"] = float(np.mean(values)) if values.size else np.nan
+            row[f"{column}_sd"] = float(np.std(values, ddof=1)) if values.size > 1 else np.nan
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def paper_comparison(per_run: pd.DataFrame, history: pd.DataFrame) -> pd.DataFrame:
+    """One row per paper value of a selected algorithm, next to ours: the basis runs' mean at
+    the paper's generation (``n`` = runs that reached it), or their final mean if it names none."""
+    base = basis(per_run)
+    rows = []
+    for algorithm in order(per_run["algorithm"]):
+        used = base[base["algorithm"] == algorithm]
+        for paper in paper_values(algorithm):
+            if paper.generation is None:
+                ours = used[f"final_{paper.metric}"].dropna()
+            else:
+                at = history[history["generation"] == paper.generation].set_index("run_id")
+                # in the runs' order (algorithm, seed), as every other mean: sums are exact
+                ours = at[paper.metric].reindex(used["run_id"]).dropna()
+            rows.append(
+                {
+                    "algorithm": algorithm,
+                    "metric": paper.metric,
+                    "generation": paper.generation,
+                    "paper": paper.value,
+                    "text": paper.text,
+                    "ours": float(np.mean(ours.to_numpy())) if len(ours) else np.nan,
+                    "n": len(ours),
+                }
+            )
+    columns = ["algorithm", "metric", "generation", "paper", "text", "ours", "n"]
+    return pd.DataFrame(rows, columns=columns).astype({"generation": "Int64"})
+
+
+def reference_levels(per_algorithm: pd.DataFrame, per_run: pd.DataFrame) -> list[Reference]:
+    """Fig. 3's reference lines, plus any other level algorithm of the selection."""
+    levels = set(level_algorithms(per_run))
+    found = {row["algorithm"]: row for row in per_algorithm.to_dict(orient="records")}
+    references = []
+    for algorithm in [*REFERENCE_ALGORITHMS, *sorted(levels - set(REFERENCE_ALGORITHMS))]:
+        if algorithm in levels:
+            value = float(found[algorithm]["final_best_fitness_mean"])
+            n = int(found[algorithm]["n"])
+            references.append(Reference(algorithm, value, f"runs, n={n}"))
+        else:
+            (paper,) = paper_values(algorithm, "best_fitness")
+            references.append(Reference(algorithm, paper.value, "paper"))
+    return references
+
+
+def to_jsonable(value: Any) -> Any:
+    """NaN/NA -> None, numpy/pandas scalars -> Python, timestamps -> ISO 8601 (for json.dumps)."""
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, pd.Timestamp):
+        return value.isoformat()
+    if value is None or value is pd.NA or value is pd.NaT:
+        return None
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
+
+
+def records(frame: pd.DataFrame) -> list[dict[str, Any]]:
+    return [to_jsonable(dict(row)) for row in frame.to_dict(orient="records")]
