@@ -1,0 +1,355 @@
+"""The report's plots: Fig. 3, fitness against compute, training against test fitness.
+
+Paper: Siebel, Krause & Sommer (DAGM 2007), Fig. 3 and section 4.3; DESIGN.md, "Report".
+Every function returns a ``matplotlib.figure.Figure`` (built without pyplot, so nothing global is
+opened) or ``None`` when its page has nothing to show; the app saves them, the tests inspect them.
+Artists carry a ``gid`` saying what they are (``run:<id>``, ``mean``, ``reference:<algorithm>``,
+``paper``, ``level:<algorithm>``, ``diagonal``), so a test counts lines by meaning, not by order.
+
+Drawing rules (see also ``report_summary``): x is ``generation`` = generations completed; a panel
+whose runs have more than ``log_generations_above`` generations gets a log x axis (the paper's
+NEAT panel); each run is a thin line (dashed, ending in x, if it did not finish); the mean over
+finished runs is a thick line with a +-1 sd band; curves longer than ``max_points``
+are drawn at that many (log-)evenly spaced generations plus each run's last one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+from collections.abc import Iterator
+from typing import Any
+
+import matplotlib as mpl
+import numpy as np
+import pandas as pd
+import seaborn as sns
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+
+from pipelines.report_summary import (
+    Reference,
+    basis,
+    curve_algorithms,
+    label,
+    order,
+    paper_values,
+)
+
+PAGE = (11.69, 8.27)  # A4 landscape, inches
+METRIC_LABELS = {
+    "best_fitness": "best fitness F",
+    "best_size": "best size (genes)",
+    "test_fitness": "test fitness F",
+    "evaluations": "cumulative fitness evaluations",
+    "wall_time_s": "wall-clock time [s]",
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class PlotSettings:
+    max_points: int = 1500
+    log_generations_above: int = 100
+
+    def __post_init__(self) -> None:
+        if self.max_points < 10:
+            raise ValueError(f"plot.max_points={self.max_points}: must be at least 10")
+        if self.log_generations_above < 1:
+            raise ValueError(
+                f"plot.log_generations_above={self.log_generations_above}: must be at least 1"
+            )
+
+
+@dataclasses.dataclass(frozen=True)
+class Curves:
+    """What the plots read: ``history`` joined with each run's algorithm, seed and status."""
+
+    per_run: pd.DataFrame
+    history: pd.DataFrame
+    references: tuple[Reference, ...]
+    colors: dict[str, Any]
+
+    @classmethod
+    def build(
+        cls, per_run: pd.DataFrame, history: pd.DataFrame, references: list[Reference]
+    ) -> Curves:
+        columns = ["run_id", "algorithm", "seed", "finished"]
+        joined = history.merge(per_run[columns], on="run_id", how="inner", validate="many_to_one")
+        names = order([*per_run["algorithm"], *(r.algorithm for r in references)])
+        return cls(per_run, joined, tuple(references), colors(names))
+
+    def of(self, algorithm: str) -> pd.DataFrame:
+        return self.history[self.history["algorithm"] == algorithm]
+
+    def is_log(self, algorithm: str, settings: PlotSettings) -> bool:
+        return bool(self.of(algorithm)["generation"].max() > settings.log_generations_above)
+
+
+def colors(algorithms: list[str]) -> dict[str, Any]:
+    """Fixed colours (seaborn "colorblind") for the paper's methods, so every page and every
+    report agrees: EANT2 blue, NEAT orange, Image Jacobian green, no movement grey."""
+    palette = sns.color_palette("colorblind", 10)
+    fixed = {"eant2": 0, "neat": 1, "jacobian": 2, "no_move": 7}
+    spare = iter([3, 4, 5, 9, 6, 8] * (1 + len(algorithms) // 6))
+    return {a: palette[fixed[a] if a in fixed else next(spare)] for a in algorithms}
+
+
+@contextlib.contextmanager
+def style() -> Iterator[None]:
+    """seaborn's whitegrid look at paper scale, for the figures built inside (no global state)."""
+    rc = {**sns.axes_style("whitegrid"), **sns.plotting_context("paper", font_scale=1.15)}
+    with mpl.rc_context(rc):
+        yield
+
+
+def thin(frame: pd.DataFrame, log: bool, max_points: int) -> pd.DataFrame:
+    """Rows at <= ~max_points generations (geometric or even spacing) plus each run's last."""
+    generations = frame["generation"]
+    if generations.nunique() <= max_points:
+        return frame
+    top = int(generations.max())
+    grid = np.geomspace(1, top, max_points) if log else np.linspace(1, top, max_points)
+    keep = set(np.unique(np.round(grid)).astype(np.int64).tolist())
+    keep |= set(frame.groupby("run_id")["generation"].max().tolist())
+    return frame[generations.isin(keep)]
+
+
+def _runs(ax: Axes, frame: pd.DataFrame, x: str, y: str, color: Any) -> None:
+    """One thin line per run; a run that did not finish is dashed and ends in an x."""
+    for run_id, run in frame.groupby("run_id", sort=False):
+        run = run.dropna(subset=[x, y])
+        if run.empty:
+            continue
+        finished = bool(run["finished"].iloc[0])
+        ax.plot(
+            run[x],
+            run[y],
+            color=color,
+            lw=0.8,
+            alpha=0.8,
+            ls="-" if finished else "--",
+            marker="o" if len(run) == 1 else None,
+            gid=f"run:{run_id}",
+        )
+        if not finished:
+            ax.plot(run[x].iloc[-1:], run[y].iloc[-1:], "x", color=color, ms=7, mew=1.5, gid="stop")
+
+
+def _mean(ax: Axes, frame: pd.DataFrame, y: str, color: Any, gid: str = "mean", **kw: Any) -> None:
+    """Mean over runs per generation, a +-1 sd band (sample sd, as seaborn's ``errorbar="sd"``).
+
+    Aggregated with one vectorised groupby: seaborn's lineplot aggregates with a Python call per
+    x value (measured 1.3 s for one 3 x 2,000-generation panel), too slow for NEAT's histories.
+    """
+    stats = frame.groupby("generation")[y].agg(["mean", "std"]).dropna(subset=["mean"])
+    if stats.empty:
+        return
+    x = stats.index.to_numpy()
+    ax.plot(x, stats["mean"], color=color, lw=2.0, gid=gid, **kw)
+    band = ax.fill_between(
+        x, stats["mean"] - stats["std"], stats["mean"] + stats["std"], color=color, alpha=0.2, lw=0
+    )
+    band.set_gid(f"band:{gid}")
+
+
+def _paper_marks(ax: Axes, algorithm: str, metric: str) -> None:
+    for value in paper_values(algorithm, metric):
+        if value.generation is None:
+            continue
+        ax.plot(
+            [value.generation],
+            [value.value],
+            "*",
+            ms=12,
+            mfc="white",
+            mec="black",
+            mew=1.2,
+            zorder=6,
+            gid="paper",
+        )
+        ax.annotate(
+            f"{value.value:g}",
+            (value.generation, value.value),
+            textcoords="offset points",
+            xytext=(7, -3),
+            fontsize=8,
+            zorder=6,
+        )
+
+
+def _references(ax: Axes, curves: Curves) -> None:
+    for reference in curves.references:
+        ax.axhline(
+            reference.value,
+            color=curves.colors[reference.algorithm],
+            ls=(0, (4, 2)),
+            lw=1.3,
+            gid=f"reference:{reference.algorithm}",
+        )
+
+
+def _generation_axis(ax: Axes, log: bool) -> None:
+    ax.set_xscale("log" if log else "linear")
+    ax.set_xlabel("generation (log scale)" if log else "generation")
+    if not log:
+        ax.xaxis.set_major_locator(mpl.ticker.MaxNLocator(integer=True))
+
+
+def _legend_handles(curves: Curves, paper: bool) -> list[Any]:
+    gray = "0.35"
+    handles: list[Any] = [
+        Line2D([], [], color=gray, lw=0.7, label="one run (seed)"),
+        Line2D([], [], color=gray, lw=0.7, ls="--", marker="x", label="run that did not finish"),
+        (Patch(color=gray, alpha=0.25, lw=0), Line2D([], [], color=gray, lw=2)),
+    ]
+    labels = ["one run (seed)", "run that did not finish", "mean ± sd over finished runs"]
+    for reference in curves.references:
+        color = curves.colors[reference.algorithm]
+        handles.append(Line2D([], [], color=color, ls=(0, (4, 2)), lw=1.3))
+        labels.append(reference.label)
+    if paper:
+        handles.append(Line2D([], [], ls="none", marker="*", ms=12, mfc="white", mec="black"))
+        labels.append("value reported in the paper")
+    return [handles, labels]
+
+
+def _title(per_run: pd.DataFrame, algorithm: str) -> str:
+    mine = per_run[per_run["algorithm"] == algorithm]
+    unfinished = int((~mine["finished"]).sum())
+    extra = f", {unfinished} did not finish" if unfinished else ""
+    return f"{label(algorithm)}: {len(mine)} runs{extra}"
+
+
+def figure3(curves: Curves, settings: PlotSettings) -> Figure | None:
+    """Fig. 3: best fitness (top) and best size (bottom) per generation, one column a method."""
+    algorithms = curve_algorithms(curves.per_run)
+    if not algorithms:
+        return None
+    finished = basis(curves.per_run)["run_id"]
+    fig = Figure(figsize=PAGE, layout="constrained")
+    # Fitness shares its axis across methods (one scale to compare); sizes differ too much.
+    axes = fig.subplots(2, len(algorithms), sharex="col", squeeze=False)
+    for ax in axes[0, 1:]:
+        ax.sharey(axes[0, 0])
+    for column, algorithm in enumerate(algorithms):
+        log = curves.is_log(algorithm, settings)
+        frame = thin(curves.of(algorithm), log, settings.max_points)
+        color = curves.colors[algorithm]
+        for row, metric in enumerate(("best_fitness", "best_size")):
+            ax = axes[row, column]
+            _runs(ax, frame, "generation", metric, color)
+            _mean(ax, frame[frame["run_id"].isin(finished)], metric, color)
+            if metric == "best_fitness":
+                _references(ax, curves)
+            _paper_marks(ax, algorithm, metric)
+            _generation_axis(ax, log)
+            ax.set_ylabel(METRIC_LABELS[metric] if column == 0 or row == 1 else "")
+            if row == 0:
+                ax.set_title(_title(curves.per_run, algorithm), fontweight="bold")
+                ax.set_xlabel("")
+    fig.suptitle("Fig. 3 reproduced: the best individual's fitness and size per generation")
+    handles, labels = _legend_handles(curves, paper=True)
+    fig.legend(handles, labels, loc="outside lower center", ncol=4, frameon=False)
+    return fig
+
+
+def compute_figure(curves: Curves, settings: PlotSettings) -> Figure:
+    """Best fitness against cumulative fitness evaluations and against wall time, all methods
+    on shared axes (log x): the compute-fair comparison the paper does not make."""
+    fig = Figure(figsize=PAGE, layout="constrained")
+    axes = fig.subplots(1, 2, sharey=True, squeeze=False)[0]
+    finished = set(basis(curves.per_run)["run_id"])
+    dropped = 0
+    for ax, x in zip(axes, ("evaluations", "wall_time_s"), strict=True):
+        for algorithm in curves.colors:
+            frame = curves.of(algorithm)
+            if frame.empty:
+                continue
+            positive = frame[x] > 0
+            dropped += int((~positive & frame[x].notna()).sum())
+            frame = thin(frame[positive], True, settings.max_points)
+            color = curves.colors[algorithm]
+            if frame["generation"].max() == 1:  # a level: one point per run, a line across
+                point = frame[frame["run_id"].isin(finished)][[x, "best_fitness"]].mean()
+                level = float(point["best_fitness"])
+                ax.plot(
+                    [point[x]],
+                    [level],
+                    "D",
+                    color=color,
+                    ms=7,
+                    mec="black",
+                    gid=f"level:{algorithm}",
+                )
+                ax.axhline(level, color=color, ls=(0, (4, 2)), lw=1.0, alpha=0.7)
+                continue
+            _runs(ax, frame, x, "best_fitness", color)
+            used = frame[frame["run_id"].isin(finished)]
+            trajectory = used.groupby("generation")[[x, "best_fitness"]].mean()
+            ax.plot(trajectory[x], trajectory["best_fitness"], color=color, lw=2.0, gid="mean")
+        ax.set_xscale("log")
+        ax.set_xlabel(f"{METRIC_LABELS[x]} (log scale)")
+    axes[0].set_ylabel(METRIC_LABELS["best_fitness"])
+    handles = [Line2D([], [], color=c, lw=2) for c in curves.colors.values()]
+    names = [label(a) for a in curves.colors]
+    axes[1].legend(handles, names, loc="lower right", title="method")
+    note = "thick: mean over finished runs per generation (mean x, mean F); ◆: one-step methods"
+    if dropped:
+        note += f"; {dropped} points with x <= 0 not drawn"
+    fig.suptitle(f"Best fitness against compute\n{note}")
+    return fig
+
+
+def generalisation_figure(curves: Curves, settings: PlotSettings) -> Figure:
+    """Training vs test fitness of the best individual per generation, one panel a method, and
+    every run's final pair (a point per run, baselines included) against the diagonal."""
+    algorithms = curve_algorithms(curves.per_run)
+    fig = Figure(figsize=PAGE, layout="constrained")
+    axes = fig.subplots(1, len(algorithms) + 1, squeeze=False)[0]
+    finished = basis(curves.per_run)["run_id"]
+    for ax, algorithm in zip(axes, algorithms, strict=False):
+        log = curves.is_log(algorithm, settings)
+        frame = thin(curves.of(algorithm), log, settings.max_points)
+        frame = frame[frame["run_id"].isin(finished)]
+        color = curves.colors[algorithm]
+        _mean(ax, frame, "best_fitness", color, gid="mean:training")
+        _mean(ax, frame, "test_fitness", color, gid="mean:test", ls="--")
+        _generation_axis(ax, log)
+        ax.set_title(_title(curves.per_run, algorithm), fontweight="bold")
+        ax.set_ylabel("fitness F of the best individual")
+        ax.legend(
+            [Line2D([], [], color=color, lw=2), Line2D([], [], color=color, lw=2, ls="--")],
+            ["training set", "test set"],
+            loc="lower right",
+            title="mean ± sd, finished runs",
+        )
+    ax = axes[-1]
+    final = curves.per_run.assign(
+        method=[label(a) for a in curves.per_run["algorithm"]],
+        run=np.where(curves.per_run["finished"], "finished", "did not finish"),
+    ).dropna(subset=["final_best_fitness", "final_test_fitness"])
+    palette = {label(a): c for a, c in curves.colors.items()}
+    sns.scatterplot(
+        data=final,
+        x="final_best_fitness",
+        y="final_test_fitness",
+        hue="method",
+        style="run",
+        style_order=["finished", "did not finish"],
+        markers={"finished": "o", "did not finish": "X"},
+        palette=palette,
+        hue_order=[label(a) for a in order(final["algorithm"])],
+        s=45,
+        ax=ax,
+        edgecolor="black",
+        linewidth=0.4,
+    )
+    low = float(np.nanmin(final[["final_best_fitness", "final_test_fitness"]].to_numpy()))
+    high = float(np.nanmax(final[["final_best_fitness", "final_test_fitness"]].to_numpy()))
+    pad = 0.05 * max(high - low, 0.01)
+    ax.plot([low - pad, high + pad], [low - pad, high + pad], color="0.5", lw=1, gid="diagonal")
+    ax.set(xlabel="final training fitness", ylabel="final test fitness", title="every run, final")
+    fig.suptitle("Generalisation: training vs test fitness of the best individual")
+    return fig

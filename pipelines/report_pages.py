@@ -1,0 +1,224 @@
+"""The report's text pages: the title page and the summary table next to the paper's numbers.
+
+Paper: Siebel, Krause & Sommer (DAGM 2007), section 4.3; issue 7, items 2(d) and 3. Tables are
+matplotlib tables on an empty axes; every number is formatted here, from the frames of
+``report_summary`` (which the CSV/JSON summaries hold unformatted).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as dt
+import math
+import textwrap
+from collections.abc import Sequence
+
+import pandas as pd
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from pipelines.report_data import Selection
+from pipelines.report_figures import PAGE
+from pipelines.report_summary import Reference, label, order
+
+MAX_LISTED = 14  # rows of the "did not finish" table; the CSV lists every run
+HOW_TO_READ = "\n".join(
+    textwrap.fill(item, 72, initial_indent="•  ", subsequent_indent="    ")
+    for item in (
+        "Fitness F = -RMS image error after the one move (plus badness b); 0 is perfect.",
+        "Generation n = after n generations (MLflow step n - 1), as the paper counts.",
+        "Thin line: one run (seed); dashed, ending in x: a run that did not finish. Such "
+        "runs are left out of every mean, sd and table value and listed on the summary page.",
+        "Thick line and band: mean ± 1 sd over the finished runs at each generation.",
+        "A method with more than 100 generations gets a log generation axis (NEAT, as in the "
+        "paper); one-step methods (Image Jacobian, no movement) are levels, not curves.",
+        "Stars: the values the paper reports (section 4.3), at the generation it names.",
+    )
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class Meta:
+    """Where the report comes from (title page, PDF metadata, JSON summary)."""
+
+    experiment_name: str
+    experiment_id: str
+    tracking_uri: str
+    selection: Selection
+    generated: dt.datetime
+    code_commit: str
+    parent_run_ids: tuple[str, ...]
+
+
+def number(value: float, digits: int = 3) -> str:
+    return "–" if value is None or not math.isfinite(value) else f"{value:.{digits}f}"
+
+
+def mean_sd(mean: float, sd: float, digits: int = 3) -> str:
+    if not math.isfinite(mean):
+        return "–"
+    return number(mean, digits) + ("" if not math.isfinite(sd) else f" ± {number(sd, digits)}")
+
+
+def count(value: float) -> str:
+    if not math.isfinite(value):
+        return "–"
+    return f"{value:.3g}" if abs(value) >= 1e6 else f"{value:,.0f}"
+
+
+def duration(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "–"
+    if seconds < 120:
+        return f"{seconds:.3g} s"
+    return f"{seconds / 60:.1f} min" if seconds < 7200 else f"{seconds / 3600:.1f} h"
+
+
+def _table(ax: Axes, title: str, header: Sequence[str], rows: list[list[str]]) -> None:
+    ax.set_axis_off()
+    ax.set_title(title, loc="left", fontweight="bold", fontsize=11)
+    if not rows:
+        ax.text(0, 0.5, "none", transform=ax.transAxes)
+        return
+    table = ax.table(cellText=rows, colLabels=list(header), loc="upper center", cellLoc="left")
+    table.auto_set_font_size(False)
+    table.set_fontsize(8.5)
+    table.auto_set_column_width(list(range(len(header))))
+    lines = max(cell.count("\n") + 1 for row in rows for cell in row)
+    table.scale(1.0, 1.25 * lines)
+    for (row, _), cell in table.get_celld().items():
+        cell.set_edgecolor("0.8")
+        if row == 0:
+            cell.set_facecolor("#e8e8f0")
+            cell.set_text_props(fontweight="bold")
+
+
+def summary_figure(
+    per_algorithm: pd.DataFrame, comparison: pd.DataFrame, per_run: pd.DataFrame
+) -> Figure:
+    """Per algorithm: final values (mean ± sd over finished runs); the paper's numbers next to
+    ours at the same generation; the runs that did not finish."""
+    flagged = per_run[per_run["flag"] != ""]
+    heights = [len(per_algorithm) + 2, len(comparison) + 2, min(len(flagged), MAX_LISTED) + 2]
+    fig = Figure(figsize=PAGE, layout="constrained")
+    axes = fig.subplots(3, 1, height_ratios=heights)
+    rows = []
+    for r in per_algorithm.to_dict(orient="records"):
+        basis = "" if r["basis"] == "finished runs" else "\n(unfinished runs only)"
+        rows.append(
+            [
+                r["label"],
+                f"{r['finished']} / {r['runs']}{basis}",
+                f"{r['generations']:,}",
+                mean_sd(r["final_best_fitness_mean"], r["final_best_fitness_sd"]),
+                mean_sd(r["final_test_fitness_mean"], r["final_test_fitness_sd"]),
+                mean_sd(r["final_best_size_mean"], r["final_best_size_sd"], 1),
+                mean_sd(r["final_best_hidden_mean"], r["final_best_hidden_sd"], 1),
+                count(r["final_evaluations_mean"]),
+                duration(r["final_wall_time_s_mean"]),
+            ]
+        )
+    header = ["method", "finished / runs", "generations", "best fitness", "test fitness"]
+    header += ["size (genes)", "hidden neurons", "evaluations", "wall time"]
+    _table(axes[0], "Final values per method: mean ± sd over finished runs", header, rows)
+    rows = []
+    for c in comparison.to_dict(orient="records"):
+        at = "final" if pd.isna(c["generation"]) else f"generation {c['generation']:,}"
+        digits = 1 if c["metric"] == "best_size" else 3
+        reached = f"{c['n']} runs" if c["n"] else "not reached"
+        paper = f"{c['paper']:g}"
+        rows.append(
+            [label(c["algorithm"]), c["text"], at, paper, number(c["ours"], digits), reached]
+        )
+    header = ["method", "the paper reports", "at", "paper", "ours (mean)", "ours over"]
+    _table(axes[1], "Against the paper (section 4.3, Fig. 3)", header, rows)
+    rows = [
+        [
+            label(r["algorithm"]),
+            str(r["seed"]),
+            r["run_id"][:12],
+            r["flag"],
+            number(r["final_best_fitness"]),
+        ]
+        for r in flagged.head(MAX_LISTED).to_dict(orient="records")
+    ]
+    more = len(flagged) - len(rows)
+    title = "Runs that did not finish (drawn dashed, not in the means)"
+    title += f" – {more} more in the CSV" if more > 0 else ""
+    header = ["method", "seed", "run", "status", "last best fitness"]
+    _table(axes[2], title, header, rows)
+    fig.suptitle("Summary", fontsize=14)
+    return fig
+
+
+def title_figure(
+    meta: Meta,
+    per_run: pd.DataFrame,
+    references: Sequence[Reference],
+    pages: Sequence[str],
+    notes: Sequence[str],
+) -> Figure:
+    """Experiment, commits, date, the runs included, where the reference levels come from."""
+    fig = Figure(figsize=PAGE, layout="constrained")
+    axes = fig.subplot_mosaic([["head", "head"], ["runs", "read"]], height_ratios=[1.2, 1])
+    top, bottom, read = axes["head"], axes["runs"], axes["read"]
+    for ax in (top, read):
+        ax.set_axis_off()
+    commits = per_run["git_commit"].replace("", "(no tag)").value_counts()
+    commit_text = ", ".join(f"{str(c)[:12]} ({n} runs)" for c, n in commits.items())
+    selection = meta.selection
+    filters = [f"parent run {selection.parent_run_id}"] if selection.parent_run_id else []
+    filters += [f"algorithms {', '.join(selection.algorithms)}"] if selection.algorithms else []
+    filters += [f"statuses {', '.join(selection.statuses)}"] if selection.statuses else []
+    lines = [
+        f"MLflow experiment: {meta.experiment_name} (id {meta.experiment_id}), "
+        f"store {meta.tracking_uri}",
+        f"Runs selected: {len(per_run)}" + (f" ({'; '.join(filters)})" if filters else " (all)"),
+        f"Parent run(s): {', '.join(meta.parent_run_ids) or 'none'}",
+        f"Runs made at commit(s): {commit_text}",
+        f"Report built {meta.generated:%Y-%m-%d %H:%M %Z} from code at commit {meta.code_commit}",
+        "Reference levels: " + "; ".join(r.label for r in references),
+        "Pages: " + "; ".join(f"{k + 2}. {p}" for k, p in enumerate(pages)),
+        *notes,
+    ]
+    text = "\n".join(textwrap.fill(line, 135, subsequent_indent="    ") for line in lines)
+    top.text(
+        0,
+        1,
+        f"EANT2 vs NEAT: report of experiment '{meta.experiment_name}'",
+        fontsize=20,
+        fontweight="bold",
+        va="top",
+        transform=top.transAxes,
+    )
+    top.text(
+        0,
+        0.86,
+        "Reproduces Fig. 3 of Siebel, Krause & Sommer, DAGM 2007, and adds a "
+        "compute-fair comparison and training vs test fitness.",
+        fontsize=11,
+        style="italic",
+        va="top",
+        transform=top.transAxes,
+    )
+    top.text(0, 0.72, text, fontsize=10.5, va="top", linespacing=1.7, transform=top.transAxes)
+    read.set_title("How to read the plots", loc="left", fontweight="bold", fontsize=11)
+    read.text(0, 1, HOW_TO_READ, fontsize=9.5, va="top", linespacing=1.6, transform=read.transAxes)
+    rows = []
+    for algorithm in order(per_run["algorithm"]):
+        mine = per_run[per_run["algorithm"] == algorithm]
+        statuses = mine["status"].value_counts()
+        seeds = ", ".join(str(s) for s in mine["seed"].dropna().astype(int))
+        rows.append(
+            [
+                label(algorithm),
+                str(len(mine)),
+                textwrap.fill(seeds, 40),
+                ", ".join(f"{n} {str(s).lower()}" for s, n in statuses.items()),
+                f"{mine['last_generation'].min():,} – {mine['last_generation'].max():,}",
+                f"{mine['start_time'].min():%Y-%m-%d %H:%M}",
+            ]
+        )
+    header = ["method", "runs", "seeds", "status", "generations", "first started (UTC)"]
+    _table(bottom, "Runs included (every run: see the CSV summary)", header, rows)
+    return fig
