@@ -1,0 +1,31 @@
+# Primary config of `python -m pipelines.report` (DESIGN.md "Report"; issue 7).
+# Example: python -m pipelines.report tracking.experiment_name=quick select.algorithms=[eant2,neat]
+defaults:
+  - report_schema
+  - override hydra/job_logging: none   # no report.log: the report writes only its three files
+  - override hydra/hydra_logging: none
+  - _self_
+
+# Which MLflow store and experiment to read (the same fields as conf/tracking/).
+tracking:
+  uri: sqlite:///mlflow.db
+  experiment_name: quick
+
+select:
+  parent_run_id: null  # only the children of this multirun parent run
+  algorithms: []       # only these `algorithm` tags (empty: all)
+  statuses: []         # only these MLflow statuses: FINISHED, FAILED, KILLED, RUNNING, SCHEDULED
+
+output_dir: reports    # -> <output_dir>/<experiment>.pdf, .csv, .json
+log_to_mlflow: true    # log the three files to the parent run(s) under report/
+
+plot:
+  max_points: 1500           # longer curves are drawn at this many generations
+  log_generations_above: 100 # a method with more generations gets a log generation axis
+
+hydra:
+  output_subdir: null  # no .hydra/ folder
+  run:
+    dir: .
+  job:
+    chdir: false

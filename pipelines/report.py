@@ -1,0 +1,380 @@
+"""``python -m pipelines.report tracking.experiment_name=quick`` -> reports/quick.pdf, .csv, .json.
+
+DESIGN.md, "Report"; issue 7. Reads the runs of one MLflow experiment (optionally only one
+parent's children, some algorithms, some statuses) with their full histories
+(``report_data``), computes the summary (``report_summary``), draws the pages
+(``report_figures``, ``report_network``, ``report_pages``) and writes one multi-page PDF plus a
+CSV (one row per run) and a JSON summary into ``output_dir``, named after the experiment. The
+three files are logged to the parent run(s) of the selected runs under ``report/``.
+
+Pages: title; Fig. 3 (skipped if no method has more than one generation); fitness against
+compute; training vs test fitness; summary table; the best network whose run logged
+``best/genome.json`` (skipped if none did). A skipped page is named on the title page.
+
+Errors a user can cause (unknown experiment, no runs, bad filter, unwritable ``output_dir``, a
+bad override) end with one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as dt
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any, NoReturn
+
+import hydra
+from hydra import compose, initialize_config_dir
+from hydra.core.config_store import ConfigStore
+from hydra.errors import HydraException
+from matplotlib.backends.backend_pdf import PdfPages
+from matplotlib.figure import Figure
+from mlflow import MlflowClient
+from mlflow.exceptions import MlflowException
+from omegaconf import DictConfig
+from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
+
+from pipelines import report_summary as summary
+from pipelines.report_data import (
+    ExperimentData,
+    ReportError,
+    Selection,
+    load_experiment,
+    open_client,
+)
+from pipelines.report_figures import (
+    Curves,
+    PlotSettings,
+    compute_figure,
+    figure3,
+    generalisation_figure,
+    style,
+)
+from pipelines.report_network import message_figure, network_figure, parse_genome
+from pipelines.report_pages import Meta, summary_figure, title_figure
+
+CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+GENOME_ARTIFACT = "best/genome.json"
+
+
+@dataclasses.dataclass
+class SelectConfig:
+    parent_run_id: str | None = None
+    algorithms: list[str] = dataclasses.field(default_factory=list)
+    statuses: list[str] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class PlotConfig:
+    max_points: int = 1500
+    log_generations_above: int = 100
+
+
+@dataclasses.dataclass
+class ReportConfig:
+    """Schema of conf/report.yaml (types checked by Hydra at composition)."""
+
+    tracking: Any = None
+    select: SelectConfig = dataclasses.field(default_factory=SelectConfig)
+    output_dir: str = "reports"
+    log_to_mlflow: bool = True
+    plot: PlotConfig = dataclasses.field(default_factory=PlotConfig)
+
+
+ConfigStore.instance().store(name="report_schema", node=ReportConfig)
+
+
+@dataclasses.dataclass(frozen=True)
+class Settings:
+    tracking_uri: str
+    selection: Selection
+    output_dir: Path
+    log_to_mlflow: bool
+    plot: PlotSettings
+
+    @classmethod
+    def from_config(cls, cfg: DictConfig) -> Settings:
+        """Checked values (ValueError naming the key) from the composed config."""
+        select = cfg.select
+        selection = Selection(
+            str(cfg.tracking.experiment_name),
+            select.parent_run_id,
+            tuple(select.algorithms),
+            tuple(select.statuses),
+        )
+        return cls(
+            str(cfg.tracking.uri),
+            selection,
+            Path(cfg.output_dir),
+            bool(cfg.log_to_mlflow),
+            PlotSettings(cfg.plot.max_points, cfg.plot.log_generations_above),
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class Page:
+    title: str
+    figure: Figure
+
+
+@dataclasses.dataclass(frozen=True)
+class Contents:
+    """Everything the report says, before anything is written."""
+
+    meta: Meta
+    per_run: Any  # pd.DataFrame, one row per run (report_summary.run_summary)
+    per_algorithm: Any  # pd.DataFrame (report_summary.algorithm_summary)
+    comparison: Any  # pd.DataFrame (report_summary.paper_comparison)
+    references: tuple[summary.Reference, ...]
+    pages: tuple[Page, ...]
+
+
+def assemble(client: MlflowClient, data: ExperimentData, plot: PlotSettings) -> Contents:
+    """Summaries and every page's figure (title page first)."""
+    per_run = summary.run_summary(data.runs, data.history)
+    per_algorithm = summary.algorithm_summary(per_run, data.history)
+    comparison = summary.paper_comparison(per_run, data.history)
+    references = summary.reference_levels(per_algorithm, per_run)
+    curves = Curves.build(per_run, data.history, references)
+    notes = []
+    pages = []
+    with style():
+        fig3 = figure3(curves, plot)
+        if fig3 is None:
+            notes.append("Fig. 3 omitted: no method of this selection has more than 1 generation.")
+        else:
+            pages.append(Page("Fig. 3: best fitness and size per generation", fig3))
+        pages.append(
+            Page("best fitness vs evaluations and wall time", compute_figure(curves, plot))
+        )
+        pages.append(Page("training vs test fitness", generalisation_figure(curves, plot)))
+        pages.append(Page("summary table", summary_figure(per_algorithm, comparison, per_run)))
+        network = _network_page(client, per_run)
+        if network is None:
+            notes.append(f"Network page omitted: no selected run logged {GENOME_ARTIFACT}.")
+        else:
+            pages.append(network)
+        meta = Meta(
+            data.selection.experiment_name,
+            data.experiment_id,
+            data.tracking_uri,
+            data.selection,
+            dt.datetime.now().astimezone(),
+            _code_commit(),
+            data.parent_run_ids,
+        )
+        titles = [p.title for p in pages]
+        cover = title_figure(meta, per_run, references, titles, notes)
+    pages.insert(0, Page("title", cover))
+    return Contents(meta, per_run, per_algorithm, comparison, tuple(references), tuple(pages))
+
+
+def _network_page(client: MlflowClient, per_run: Any) -> Page | None:
+    """The best run (final best fitness) that logged a genome JSON, drawn; None if none did."""
+    ranked = per_run.sort_values("final_best_fitness", ascending=False, na_position="last")
+    for run in ranked.to_dict(orient="records"):
+        with tempfile.TemporaryDirectory() as folder:
+            try:
+                path = client.download_artifacts(run["run_id"], GENOME_ARTIFACT, folder)
+            except (MlflowException, OSError):
+                continue
+            caption = (
+                f"Best network: {summary.label(run['algorithm'])}, seed {run['seed']}, run "
+                f"{run['run_id'][:12]}: F = {run['final_best_fitness']:.4f} "
+                f"(test {run['final_test_fitness']:.4f})"
+            )
+            try:
+                structure = parse_genome(json.loads(Path(path).read_text()))
+                figure = network_figure(structure, caption)
+            except ValueError as error:  # json.JSONDecodeError is a ValueError
+                print(f"report: {GENOME_ARTIFACT} of run {run['run_id']}: {error}", file=sys.stderr)
+                figure = message_figure(caption, f"{GENOME_ARTIFACT} is unreadable: {error}")
+            return Page("the best network's structure", figure)
+    return None
+
+
+def _code_commit() -> str:
+    """HEAD of the repository the report code runs from, ``+local changes`` if dirty."""
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "--short=12", "HEAD"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown (not a git checkout)"
+    return head + (" +local changes" if dirty else "")
+
+
+@dataclasses.dataclass(frozen=True)
+class Outputs:
+    pdf: Path
+    csv: Path
+    json: Path
+
+
+def output_paths(output_dir: Path, experiment_name: str) -> Outputs:
+    """``<output_dir>/<experiment>.{pdf,csv,json}``; creates the folder; ReportError if it
+    cannot be written."""
+    try:
+        output_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ReportError(f"output_dir={str(output_dir)!r}: cannot create it ({error})") from None
+    if not os.access(output_dir, os.W_OK | os.X_OK):
+        raise ReportError(f"output_dir={str(output_dir)!r}: not writable")
+    stem = re.sub(r"[^A-Za-z0-9._-]+", "_", experiment_name).strip("._") or "experiment"
+    return Outputs(*(output_dir / f"{stem}.{suffix}" for suffix in ("pdf", "csv", "json")))
+
+
+def write(contents: Contents, outputs: Outputs) -> None:
+    """The PDF (written to a temporary file, then moved: never half a report), CSV, JSON."""
+    meta = contents.meta
+    metadata = {
+        "Title": f"EANT2 report: {meta.experiment_name}",
+        "Subject": f"MLflow experiment {meta.experiment_name} in {meta.tracking_uri}",
+        "Creator": "python -m pipelines.report",
+        "CreationDate": meta.generated,
+    }
+    partial = outputs.pdf.with_name(f".{outputs.pdf.name}.partial")
+    try:
+        with PdfPages(partial, metadata=metadata) as pdf:
+            for page in contents.pages:
+                pdf.savefig(page.figure)
+        os.replace(partial, outputs.pdf)
+        per_run = contents.per_run.drop(columns=["start_time", "end_time"]).assign(
+            start_time=contents.per_run["start_time"].astype("str"),
+            end_time=contents.per_run["end_time"].astype("str"),
+        )
+        per_run.to_csv(outputs.csv, index=False)
+        outputs.json.write_text(json.dumps(summary_document(contents), indent=2) + "\n")
+    except OSError as error:
+        partial.unlink(missing_ok=True)
+        raise ReportError(
+            f"output_dir={str(outputs.pdf.parent)!r}: cannot write ({error})"
+        ) from None
+
+
+def summary_document(contents: Contents) -> dict[str, Any]:
+    meta = contents.meta
+    return summary.to_jsonable(
+        {
+            "experiment": meta.experiment_name,
+            "experiment_id": meta.experiment_id,
+            "tracking_uri": meta.tracking_uri,
+            "selection": dataclasses.asdict(meta.selection),
+            "generated": meta.generated.isoformat(),
+            "code_commit": meta.code_commit,
+            "parent_run_ids": list(meta.parent_run_ids),
+            "pages": [p.title for p in contents.pages],
+            "references": [dataclasses.asdict(r) for r in contents.references],
+            "algorithms": summary.records(contents.per_algorithm),
+            "paper": summary.records(contents.comparison),
+            "runs": summary.records(
+                contents.per_run[[c for c in contents.per_run if not c.startswith("params.")]]
+            ),
+        }
+    )
+
+
+def publish(client: MlflowClient, contents: Contents, outputs: Outputs) -> list[str]:
+    """Log the three files to every parent run of the selection, under ``report/``."""
+    for parent in contents.meta.parent_run_ids:
+        for path in (outputs.pdf, outputs.csv, outputs.json):
+            client.log_artifact(parent, str(path), artifact_path="report")
+    return list(contents.meta.parent_run_ids)
+
+
+def build_report(settings: Settings) -> tuple[Contents, Outputs]:
+    """The whole stage: check the output folder, read MLflow, draw, write, log."""
+    outputs = output_paths(settings.output_dir, settings.selection.experiment_name)
+    client = open_client(settings.tracking_uri)
+    data = load_experiment(client, settings.selection)
+    contents = assemble(client, data, settings.plot)
+    write(contents, outputs)
+    counts = contents.per_run["algorithm"].value_counts()
+    runs = ", ".join(f"{summary.label(a)} {counts[a]}" for a in summary.order(counts.index))
+    print(f"report: {len(contents.per_run)} runs ({runs}) of {settings.selection.experiment_name}")
+    print(
+        f"report: wrote {outputs.pdf} ({len(contents.pages)} pages), {outputs.csv}, {outputs.json}"
+    )
+    if settings.log_to_mlflow:
+        logged = publish(client, contents, outputs)
+        print(
+            f"report: logged to parent run(s) {', '.join(logged)}"
+            if logged
+            else "report: no parent run: the report is not logged to MLflow"
+        )
+    return contents, outputs
+
+
+def fail(message: str) -> NoReturn:
+    print(f"error: {' '.join(message.split())}", file=sys.stderr)
+    sys.exit(2)
+
+
+@hydra.main(config_path=str(CONF_DIR), config_name="report", version_base="1.3")
+def app(cfg: DictConfig) -> None:
+    try:
+        settings = Settings.from_config(cfg)
+    except ValueError as error:
+        fail(str(error))
+    try:
+        build_report(settings)
+    except ReportError as error:
+        fail(str(error))
+
+
+def check_overrides(argv: list[str]) -> None:
+    """Compose the config with the command line's overrides before Hydra runs, so a bad
+    override is one line and status 2 (Hydra prints a traceback and exits 1)."""
+    if any(a.startswith("-") for a in argv):  # --help, --cfg, -m, ...: Hydra's business
+        return
+    try:
+        with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+            Settings.from_config(compose("report", overrides=argv))
+    except (HydraException, OmegaConfBaseException) as error:
+        fail(_describe(error, argv))
+    except ValueError as error:
+        fail(str(error))
+
+
+def _describe(error: Exception, argv: list[str]) -> str:
+    """One line for a composition error: the key, the value given, what went wrong."""
+    cause = error.__cause__ if isinstance(error.__cause__, OmegaConfBaseException) else error
+    first = (str(cause).strip().splitlines() or [type(cause).__name__])[0]
+    key = getattr(cause, "full_key", None)
+    if not key:
+        return first
+    given = next((a.split("=", 1)[1] for a in argv if a.lstrip("+~").startswith(f"{key}=")), "")
+    schema = getattr(cause, "object_type", None)
+    if isinstance(cause, ConfigKeyError | ConfigAttributeError) and dataclasses.is_dataclass(
+        schema
+    ):
+        first += f"; allowed: {', '.join(f.name for f in dataclasses.fields(schema))}"
+    return f"{key}={given}: {first}"
+
+
+def main() -> None:
+    check_overrides(sys.argv[1:])
+    app()
+
+
+if __name__ == "__main__":
+    main()

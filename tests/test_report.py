@@ -1,0 +1,338 @@
+"""The reporting stage (issue 7) against a synthetic experiment logged into a temporary store.
+
+The store holds what the pipeline logs (``pipelines.report_synthetic``): EANT2 (4 seeds, one
+FAILED after 7 of 15 generations), NEAT (2 seeds x 2,000 generations), the Image Jacobian and no
+movement (one generation each), under one parent run. Every check compares the report with the
+values that were logged, not with numbers the report itself produced.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib.axes import Axes
+from mlflow import MlflowClient
+from mlflow.entities import Metric
+
+from pipelines import report
+from pipelines.report_data import (
+    HISTORY_METRICS,
+    ReportError,
+    Selection,
+    _long_client,
+    _long_sql,
+    load_experiment,
+    open_client,
+    tidy_history,
+)
+from pipelines.report_figures import Curves, PlotSettings, figure3
+from pipelines.report_network import layout, parse_genome
+from pipelines.report_summary import algorithm_summary, reference_levels, run_summary
+from pipelines.report_synthetic import SyntheticExperiment, log_synthetic_experiment
+
+pytestmark = [
+    pytest.mark.timeout(300),
+    # MLflow 3.18's SQL store, on import, uses an ORM option SQLAlchemy 2.1 deprecates; not ours,
+    # and a user never sees it (DeprecationWarning outside __main__). Everything else must be quiet.
+    pytest.mark.filterwarnings("ignore:The ``noload`` loader strategy:DeprecationWarning"),
+]
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory: pytest.TempPathFactory) -> tuple[str, SyntheticExperiment]:
+    folder = tmp_path_factory.mktemp("store")
+    uri = f"sqlite:///{folder / 'mlflow.db'}"
+    logged = log_synthetic_experiment(uri, "quick", neat_seeds=(0, 1), neat_generations=2000)
+    client = MlflowClient(uri)
+    client.create_experiment("empty", (folder / "empty").as_uri())
+    odd = client.create_run(client.create_experiment("odd", (folder / "odd").as_uri()))
+    metrics = [Metric("best_fitness", 1.0, 1, 0), Metric("best_fitness", 2.0, 2, 0)]  # resumed
+    metrics += [Metric("best_fitness", float("nan"), 3, 1), Metric("evaluations", 5.0, 3, 1)]
+    client.log_batch(odd.info.run_id, metrics=metrics)
+    return uri, logged
+
+
+@pytest.fixture(scope="module")
+def built(store: tuple[str, SyntheticExperiment]) -> tuple[report.Contents, Any]:
+    uri, _ = store
+    client = open_client(uri)
+    data = load_experiment(client, Selection("quick"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # pandas 3 / seaborn 0.13 / matplotlib: none may surface
+        contents = report.assemble(client, data, PlotSettings())
+    return contents, data
+
+
+def _logged(store: tuple[str, SyntheticExperiment], algorithm: str) -> list[Any]:
+    return [r for r in store[1].runs if r.algorithm == algorithm]
+
+
+def _lines(ax: Axes, gid: str) -> list[Any]:
+    return [line for line in ax.get_lines() if (line.get_gid() or "").startswith(gid)]
+
+
+def test_history_is_every_logged_value(
+    store: tuple[str, SyntheticExperiment], built: tuple[report.Contents, Any]
+) -> None:
+    _, data = built
+    assert len(data.runs) == len(store[1].runs) == 12
+    assert len(data.history) == sum(len(r.history["best_fitness"]) for r in store[1].runs)
+    for run in store[1].runs:
+        mine = data.history[data.history["run_id"] == run.run_id]
+        assert mine["step"].tolist() == list(range(len(run.history["best_fitness"])))
+        assert (mine["generation"] == mine["step"] + 1).all()
+        for key in HISTORY_METRICS:
+            np.testing.assert_array_equal(mine[key].to_numpy(), run.history[key])
+    assert data.parent_run_ids == (store[1].parent_run_id,)
+
+
+def test_sql_fast_path_equals_the_public_api(store: tuple[str, SyntheticExperiment]) -> None:
+    uri, logged = store
+    client = open_client(uri)
+    ids = [r.run_id for r in logged.runs if r.algorithm != "neat"] + [logged.runs[4].run_id]
+    odd = client.search_runs([client.get_experiment_by_name("odd").experiment_id])[0]
+    ids.append(odd.info.run_id)
+    fast = tidy_history(_long_sql(uri, ids, HISTORY_METRICS))
+    public = tidy_history(_long_client(client, ids, HISTORY_METRICS))
+    pd.testing.assert_frame_equal(fast, public)
+    resumed = fast[fast["run_id"] == odd.info.run_id]
+    assert resumed["best_fitness"].iloc[0] == 2.0  # the later value of a repeated step wins
+    assert np.isnan(resumed["best_fitness"].iloc[1])  # MLflow's NaN comes back as NaN
+
+
+def test_summary_matches_the_logged_values(
+    store: tuple[str, SyntheticExperiment], built: tuple[report.Contents, Any], tmp_path: Path
+) -> None:
+    contents, _ = built
+    outputs = report.output_paths(tmp_path / "out", "quick")
+    report.write(contents, outputs)
+    document = json.loads(outputs.json.read_text())
+    table = pd.read_csv(outputs.csv)  # pandas 3 parses floats round-trip
+    by_run = {row["run_id"]: row for row in document["runs"]}
+    for run in store[1].runs:
+        csv_row = table[table["run_id"] == run.run_id].iloc[0]
+        for key in HISTORY_METRICS:
+            assert by_run[run.run_id][f"final_{key}"] == run.history[key][-1]
+            assert csv_row[f"final_{key}"] == run.history[key][-1]
+        assert by_run[run.run_id]["status"] == run.status
+    failed = [row for row in document["runs"] if row["flag"]]
+    assert [(r["algorithm"], r["seed"], r["flag"]) for r in failed] == [
+        ("eant2", 3, "FAILED after 7 of 15 generations")
+    ]
+    algorithms = {row["algorithm"]: row for row in document["algorithms"]}
+    for algorithm in ("eant2", "neat", "jacobian", "no_move"):
+        finished = [r for r in _logged(store, algorithm) if r.status == "FINISHED"]
+        finals = np.array([r.history["best_fitness"][-1] for r in finished])
+        row = algorithms[algorithm]
+        assert (row["runs"], row["finished"]) == (len(_logged(store, algorithm)), len(finished))
+        assert row["final_best_fitness_mean"] == np.mean(finals)
+        assert row["final_best_fitness_sd"] == np.std(finals, ddof=1)
+    paper = {(p["algorithm"], p["metric"], p["generation"]): p for p in document["paper"]}
+    at5 = [r.history["best_fitness"][4] for r in _logged(store, "eant2") if r.status == "FINISHED"]
+    assert paper[("eant2", "best_fitness", 5)]["ours"] == np.mean(at5)
+    assert paper[("eant2", "best_fitness", 5)]["paper"] == -0.27
+    assert paper[("neat", "best_fitness", 25000)]["n"] == 0  # not reached in 2,000 generations
+    references = {r["algorithm"]: r for r in document["references"]}
+    assert references["jacobian"]["value"] == -0.6112
+    assert references["jacobian"]["source"] == "runs, n=3"
+    pdf = outputs.pdf.read_bytes()
+    assert len(re.findall(rb"/Type\s*/Page\b(?!s)", pdf)) == len(contents.pages) == 6
+
+
+def test_figure3_axes(built: tuple[report.Contents, Any]) -> None:
+    contents, _ = built
+    titles = [page.title for page in contents.pages]
+    assert titles[1].startswith("Fig. 3")
+    fig = contents.pages[1].figure
+    (fit_eant2, fit_neat), (size_eant2, size_neat) = np.reshape(fig.axes[:4], (2, 2))
+    assert [ax.get_xscale() for ax in (fit_eant2, size_eant2)] == ["linear", "linear"]
+    assert [ax.get_xscale() for ax in (fit_neat, size_neat)] == ["log", "log"]
+    assert fit_eant2.get_ylabel() == "best fitness F"
+    assert size_eant2.get_ylabel() == "best size (genes)"
+    assert size_neat.get_xlabel() == "generation (log scale)"
+    assert size_eant2.get_xlabel() == "generation"
+    for ax, runs, stops in ((fit_eant2, 4, 1), (size_eant2, 4, 1), (fit_neat, 2, 0)):
+        assert len(_lines(ax, "run:")) == runs
+        assert len(_lines(ax, "stop")) == stops
+        assert len(_lines(ax, "mean")) == 1
+    for ax in (fit_eant2, fit_neat):
+        assert {line.get_gid() for line in _lines(ax, "reference:")} == {
+            "reference:jacobian",
+            "reference:no_move",
+        }
+    assert sorted(ln.get_ydata()[0] for ln in _lines(fit_eant2, "paper")) == [-0.27, -0.23]
+    assert sorted(ln.get_xdata()[0] for ln in _lines(fit_neat, "paper")) == [25_000, 25_000]
+    assert not _lines(size_eant2, "reference:")
+    failed = next(ln for ln in _lines(fit_eant2, "run:") if ln.get_linestyle() == "--")
+    assert len(failed.get_xdata()) == 7  # plotted up to where it stopped
+
+
+def test_compute_and_generalisation_axes(built: tuple[report.Contents, Any]) -> None:
+    contents, _ = built
+    evaluations, wall = contents.pages[2].figure.axes[:2]
+    assert (evaluations.get_xscale(), wall.get_xscale()) == ("log", "log")
+    assert evaluations.get_xlabel() == "cumulative fitness evaluations (log scale)"
+    assert wall.get_xlabel() == "wall-clock time [s] (log scale)"
+    for ax in (evaluations, wall):
+        assert len(_lines(ax, "run:")) == 6  # EANT2 and NEAT runs; baselines are levels
+        assert len(_lines(ax, "mean")) == 2
+        assert {ln.get_gid() for ln in _lines(ax, "level:")} == {"level:jacobian", "level:no_move"}
+    eant2, neat, final = contents.pages[3].figure.axes[:3]
+    assert (eant2.get_xscale(), neat.get_xscale()) == ("linear", "log")
+    for ax in (eant2, neat):
+        assert len(_lines(ax, "mean:training")) == len(_lines(ax, "mean:test")) == 1
+    assert sum(len(c.get_offsets()) for c in final.collections) == 12  # one point per run
+    assert len(_lines(final, "diagonal")) == 1
+
+
+def test_network_page_draws_the_best_runs_genome(
+    store: tuple[str, SyntheticExperiment], built: tuple[report.Contents, Any]
+) -> None:
+    contents, _ = built
+    finished = [r for r in _logged(store, "eant2") if r.genome is not None]
+    best = max(finished, key=lambda r: r.history["best_fitness"][-1])
+    page = contents.pages[5]
+    assert best.run_id[:12] in page.figure.get_suptitle()
+    structure = parse_genome(best.genome)
+    ax = page.figure.axes[0]
+    edges = [p for p in ax.patches if (p.get_gid() or "").startswith("edge:")]
+    assert len(edges) == sum(len(links) for links in structure.links.values())
+    assert sum(p.get_gid() == "edge:forward" for p in edges) == 1
+    assert len(_lines(ax, "node:neuron")) == len(structure.links)
+
+
+def test_genome_structure_and_layout() -> None:
+    genome = {
+        "n_inputs": 2,
+        "n_outputs": 1,
+        "genes": [
+            {"kind": "neuron", "id": 0, "weight": 1.0, "arity": 3},
+            {"kind": "neuron", "id": 1, "weight": 0.5, "arity": 2},
+            {"kind": "input", "id": 0, "weight": 0.3},
+            {"kind": "bias", "weight": -0.2},
+            {"kind": "input", "id": 1, "weight": 0.1},
+            {"kind": "forward", "id": 1, "weight": 0.7},
+        ],
+    }
+    structure = parse_genome(genome)
+    assert structure.outputs == (0,) and structure.hidden == [1]
+    assert [link.kind for link in structure.links[0]] == ["neuron", "input", "forward"]
+    assert [link.kind for link in structure.links[1]] == ["input", "bias"]
+    position = layout(structure)
+    assert position[("neuron", 0)][1] == 2.0 and position[("neuron", 1)][1] == 1.0
+    assert position[("input", 0)][1] == position[("bias", 0)][1] == 0.0
+    bad = [
+        ({**genome, "genes": genome["genes"][:2]}, "arity"),
+        ({**genome, "n_outputs": 2}, "top-level"),
+        ({**genome, "genes": [*genome["genes"][:5], {"kind": "forward", "id": 9, "weight": 1}]},
+         "unknown"),
+        ({**genome, "genes": [{"kind": "gate", "weight": 1.0}]}, "kind"),
+        ({"genes": "x"}, "genes"),
+    ]  # fmt: skip
+    for data, word in bad:
+        with pytest.raises(ValueError, match=word):
+            parse_genome(data)
+
+
+def test_a_missing_method_leaves_no_empty_panel(built: tuple[report.Contents, Any]) -> None:
+    _, data = built
+    for kept, columns in ((["eant2", "jacobian", "no_move"], 1), (["jacobian", "no_move"], 0)):
+        runs = data.runs[data.runs["algorithm"].isin(kept)]
+        history = data.history[data.history["run_id"].isin(runs["run_id"])]
+        per_run = run_summary(runs, history)
+        references = reference_levels(algorithm_summary(per_run, history), per_run)
+        fig = figure3(Curves.build(per_run, history, references), PlotSettings())
+        if columns == 0:
+            assert fig is None  # only one-generation methods: no Fig. 3 page at all
+        else:
+            assert fig is not None and len(fig.axes) == 2 * columns
+            assert fig.axes[0].get_title().startswith("EANT2")
+
+
+def test_user_errors_are_one_clear_line(
+    store: tuple[str, SyntheticExperiment], tmp_path: Path
+) -> None:
+    uri, _ = store
+    client = open_client(uri)
+    with pytest.raises(ReportError, match=r"'nope': no such MLflow experiment .* quick"):
+        load_experiment(client, Selection("nope"))
+    with pytest.raises(ReportError, match="no runs"):
+        load_experiment(client, Selection("empty"))
+    with pytest.raises(ReportError, match=r"no runs match \(algorithms present: eant2"):
+        load_experiment(client, Selection("quick", algorithms=("eant3",)))
+    with pytest.raises(ReportError, match="parent_run_id='0123': no such run"):
+        load_experiment(client, Selection("quick", parent_run_id="0123"))
+    with pytest.raises(ValueError, match=r"select\.statuses"):
+        Selection("quick", statuses=("DONE",))
+    with pytest.raises(ReportError, match="file not found"):
+        open_client(f"sqlite:///{tmp_path / 'missing.db'}")
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    with pytest.raises(ReportError, match=r"output_dir=.*a_file/sub.*cannot create"):
+        report.output_paths(blocker / "sub", "quick")
+
+
+def _cli(*overrides: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    command = [sys.executable, "-m", "pipelines.report", *overrides]
+    return subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=120)
+
+
+def test_command_line(store: tuple[str, SyntheticExperiment], tmp_path: Path) -> None:
+    uri, logged = store
+    done = _cli(
+        f"tracking.uri={uri}",
+        "select.algorithms=[jacobian,no_move]",
+        "output_dir=out",
+        cwd=tmp_path,
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stderr == ""
+    assert (tmp_path / "out" / "quick.pdf").is_file()
+    artifacts = MlflowClient(uri).list_artifacts(logged.parent_run_id, "report")
+    assert sorted(Path(a.path).name for a in artifacts) == ["quick.csv", "quick.json", "quick.pdf"]
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no outputs/, .hydra/, report.log
+
+
+def test_no_runs_exits_2_with_one_line(
+    store: tuple[str, SyntheticExperiment],
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    tmp_path: Path,
+) -> None:
+    uri, _ = store
+    argv = [f"tracking.uri={uri}", "tracking.experiment_name=empty", f"output_dir={tmp_path}"]
+    monkeypatch.setattr(sys, "argv", ["pipelines.report", *argv])
+    with pytest.raises(SystemExit) as stopped:
+        report.main()  # the Hydra app in-process: past the override check, into the stage
+    assert stopped.value.code == 2
+    stderr = capsys.readouterr().err
+    assert stderr.startswith("error: tracking.experiment_name='empty'")
+    assert stderr.count("\n") == 1 and "no runs" in stderr
+
+
+@pytest.mark.parametrize(
+    ("override", "expected"),
+    [
+        ("plot.max_points=many", "plot.max_points=many: Value 'many' of type 'str'"),
+        ("colour=red", "colour=red: Key 'colour' not in 'ReportConfig'; allowed: tracking,"),
+        ("plot.max_points=3", "plot.max_points=3: must be at least 10"),
+        ("select.statuses=[DONE]", "select.statuses has ['DONE']: allowed are ['RUNNING',"),
+    ],
+)
+def test_bad_overrides_exit_2_with_one_line(
+    override: str, expected: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as stopped:
+        report.check_overrides([override])
+    assert stopped.value.code == 2
+    stderr = capsys.readouterr().err
+    assert stderr.startswith(f"error: {expected}") and stderr.count("\n") == 1, stderr
