@@ -38,7 +38,7 @@ from neat.genome import DefaultGenome
 from neat.innovation import InnovationTracker
 from neat.species import DefaultSpeciesSet
 
-from baselines.neat_config import NEATParams, neat_config, write_ini
+from baselines.neat_config import NEATParams, ini_text, neat_config, write_ini
 from baselines.neat_eval import compile_genome, evaluate_genomes
 from eant2.protocol import ALGORITHMS, Controller, Metrics, Task
 
@@ -151,7 +151,7 @@ class NEAT:
         p = self.params
         if (task.n_inputs, task.n_outputs) != (p.num_inputs, p.num_outputs):
             raise ValueError(
-                f"algorithm neat: num_inputs/num_outputs={p.num_inputs}/{p.num_outputs} do not "
+                f"NEATParams.num_inputs/num_outputs={p.num_inputs}/{p.num_outputs} do not "
                 f"match the task's {task.n_inputs}/{task.n_outputs}"
             )
         config = neat_config(p)
@@ -245,8 +245,17 @@ class NEAT:
     def best(self, state: NEATState) -> Controller:
         """The best genome evaluated so far as a controller ``(N, 10) -> (N, 3)``."""
         if state.best is None:
-            raise ValueError("algorithm neat: no generation has been evaluated yet (call step)")
+            raise ValueError("NEAT.best: no generation has been evaluated yet (call step first)")
         return compile_genome(state.best, neat_config(state.params))
+
+    def controller_artifact(self, state: NEATState) -> dict[str, Any]:
+        """What the pipeline logs as ``best/<name>``: the best genome (``neat_genome.json``)
+        and the run's neat-python INI file (``neat_config.json``, its text under ``ini``)."""
+        if state.best is None:
+            return {}
+        genome = genome_to_dict(state.best, state.params)
+        genome.update(test_fitness=state.best_test_fitness, generations=state.generation)
+        return {"neat_genome.json": genome, "neat_config.json": {"ini": ini_text(state.params)}}
 
     def _size(self, genome: DefaultGenome) -> tuple[int, int]:
         """``(size, hidden)``: node genes + enabled connection genes; hidden node genes."""

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import io
 import math
 import os
 import tempfile
@@ -183,14 +184,14 @@ def _check_types(params: NEATParams) -> None:
             ok = False
         if not ok:
             raise ValueError(
-                f"algorithm neat: {field.name}={value!r} is invalid; allowed: a finite {field.type}"
+                f"NEATParams.{field.name}={value!r} is invalid; allowed: a finite {field.type}"
             )
 
 
 def _require(params: NEATParams, name: str, ok: bool, allowed: str) -> None:
     if not ok:
         raise ValueError(
-            f"algorithm neat: {name}={getattr(params, name)!r} is invalid; allowed: {allowed}"
+            f"NEATParams.{name}={getattr(params, name)!r} is invalid; allowed: {allowed}"
         )
 
 
@@ -280,15 +281,20 @@ INI_HEADER = """\
 """
 
 
-def write_ini(params: NEATParams, path: str | os.PathLike[str]) -> Path:
-    """Write neat-python's INI file for ``params`` to ``path`` and return the path."""
+def ini_text(params: NEATParams) -> str:
+    """neat-python's INI file for ``params``, as text."""
     parser = ConfigParser()
     for name, items in ini_sections(params).items():
         parser[name] = items
+    text = io.StringIO()
+    parser.write(text)
+    return INI_HEADER.format(output=params.output_activation) + text.getvalue()
+
+
+def write_ini(params: NEATParams, path: str | os.PathLike[str]) -> Path:
+    """Write neat-python's INI file for ``params`` to ``path`` and return the path."""
     path = Path(path)
-    with path.open("w") as f:
-        f.write(INI_HEADER.format(output=params.output_activation))
-        parser.write(f)
+    path.write_text(ini_text(params))
     return path
 
 

@@ -232,7 +232,7 @@ def test_yaml_holds_exactly_the_params_with_their_defaults() -> None:
     ],
 )
 def test_bad_params_name_the_field(values: dict[str, Any], field: str) -> None:
-    with pytest.raises(ValueError, match=rf"algorithm neat: {field}=.* allowed: "):
+    with pytest.raises(ValueError, match=rf"^NEATParams\.{field}=.* allowed: "):
         NEATParams(**values)
 
 
@@ -242,6 +242,20 @@ def test_registered_and_ints_accepted_for_floats() -> None:
     assert isinstance(algorithm.params.weight_mutate_power, float)
     with pytest.raises(ValueError, match="unknown parameter"):
         ALGORITHMS["neat"].build(population_size=30)
+
+
+def test_controller_artifact_holds_genome_and_ini(toy_task: LinearTask) -> None:
+    params = NEATParams(pop_size=10)
+    algorithm = NEAT(params)
+    state = algorithm.init(toy_task, np.random.default_rng(0))
+    assert algorithm.controller_artifact(state) == {}
+    state, metrics = algorithm.step(state)
+    artifacts = algorithm.controller_artifact(state)
+    assert artifacts["neat_genome.json"]["fitness"] == metrics["best_fitness"]
+    assert artifacts["neat_genome.json"]["test_fitness"] == metrics["test_fitness"]
+    parser = ConfigParser()
+    parser.read_string(artifacts["neat_config.json"]["ini"])
+    assert parser["NEAT"]["pop_size"] == "10"
 
 
 def test_task_shape_must_match(toy_task: LinearTask) -> None:
