@@ -17,6 +17,7 @@ For comparison, ``activate``: neat-python's per-sample ``FeedForwardNetwork.crea
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 from collections.abc import Callable
@@ -85,6 +86,7 @@ def _activate(task: Any, genomes: list[Any], config: neat.Config) -> float:
 
 def run(quick: bool) -> dict[str, Any]:
     """Figures for population 150 and 30 (see the module docstring)."""
+    load_before = os.getloadavg()[0]
     task = load_task()
     warmup, measured = (3, 5) if quick else (50, 200)
     figures: dict[str, Any] = {
@@ -102,6 +104,9 @@ def run(quick: bool) -> dict[str, Any]:
         "vectorised_pop_150_generation_ms": ours,
         "speedup": per_genome * 150 / ours,
     }
+    # a shared machine: the 1-minute load average around the measurement, for reading the figures
+    figures["load_average"] = [load_before, os.getloadavg()[0]]
+    figures["cpu_count"] = os.cpu_count()
     figures["target_ms_pop_150"] = TARGET_MS
     figures["meets_target"] = figures["pop_150"]["step_ms"] <= TARGET_MS
     return figures
