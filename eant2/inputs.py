@@ -6,8 +6,10 @@ candidates (``eant2.network``). The benchmark's 10 inputs span only 4 dimensions
 shape ``(N, 11)`` has rank 5: writing ``[X, 1]^T = mix @ factor`` with ``factor (r, N)`` turns
 the GEMM into ``(C_in @ mix) @ factor``, about half the multiply-adds. The factorisation is a
 truncated SVD kept only if it reproduces ``[X, 1]`` to 1e-13 relative, so the results move by
-rounding only. It costs an SVD, so the last few prepared batches are cached by content (a copy
-of ``X`` is compared, so mutating the caller's array is safe).
+rounding only. It costs an SVD, so the last few prepared batches are cached: found by identity
+when the caller's array can not change (read-only down to its base), else by comparing its
+content with a private copy, so mutating the caller's array is safe. Callers evaluating many
+batches on one input set may also pass ``input_basis(X)`` itself to ``Network.forward``.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ class InputBasis:
     x: FloatArray  # (N, n_in), a read-only copy
     factor: FloatArray  # (r, N)
     mix: FloatArray | None  # (n_in + 1, r)
+    source: object = None  # the caller's array, when it can not change (identity lookups)
 
 
 def _augmented(x: FloatArray) -> FloatArray:
@@ -67,15 +70,29 @@ def factored_basis(x: FloatArray) -> InputBasis:
     return InputBasis(x=x, factor=factor, mix=mix)
 
 
+def _immutable(x: NDArray[np.float64]) -> bool:
+    """Can ``x``'s values never change? (read-only itself and every array it views)"""
+    array: object = x
+    while isinstance(array, np.ndarray):
+        if array.flags.writeable:
+            return False
+        array = array.base
+    return array is None or isinstance(array, bytes)
+
+
 def input_basis(x: FloatArray) -> InputBasis:
     """The prepared form of ``x (N, n_in)``, from the cache when the same values were seen."""
+    frozen = _immutable(x)
     with _lock:
+        for entry in _cache:
+            if frozen and entry.source is x:
+                return entry
         for entry in _cache:
             if entry.x.shape == x.shape and np.array_equal(entry.x, x):
                 return entry
     copy = np.array(x, dtype=np.float64)
     copy.setflags(write=False)
-    basis = factored_basis(copy)
+    basis = dataclasses.replace(factored_basis(copy), source=x if frozen else None)
     with _lock:
         _cache.insert(0, basis)
         del _cache[CACHE_SIZE:]

@@ -87,13 +87,17 @@ class Network:
     def n_columns(self) -> int:
         return self.n_inputs + 1 + self.n_recurrent + self.n_neurons
 
-    def forward(self, W: ArrayLike, X: ArrayLike) -> FloatArray:
+    def forward(self, W: ArrayLike, X: ArrayLike | InputBasis) -> FloatArray:
         """Outputs ``(..., N, n_out)`` of weights ``W (..., n_weights)`` on inputs ``X (N, n_in)``.
 
         ``W (lam, n_weights) -> (lam, N, n_out)``; ``W (n_weights,) -> (N, n_out)``. One step
         from the zero recurrent state. Non-finite W or X propagate to the outputs. The result is
-        a transposed view of a ``(..., n_out, N)`` array (each output contiguous).
+        a transposed view of a ``(..., n_out, N)`` array (each output contiguous). ``X`` may be
+        ``eant2.inputs.input_basis(X)``, prepared once for many calls.
         """
+        if isinstance(X, InputBasis):
+            check_inputs(self.n_inputs, X.x, ndim=2)
+            return self._run(W, [X])[..., 0, :, :]
         x = check_inputs(self.n_inputs, X, ndim=2)
         return self._run(W, [input_basis(x)])[..., 0, :, :]
 

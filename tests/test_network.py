@@ -231,3 +231,20 @@ def test_huge_and_non_finite_values_propagate_without_warnings() -> None:
         ref = reference_forward(genome.with_weights(W[0]), X)
     assert not np.isfinite(out[:, 2]).any() and not np.isfinite(ref[2]).any()  # the nan input
     assert not np.isfinite(out).all() and not np.isfinite(ref).all()  # overflow, not an error
+
+
+def test_inputs_prepared_once_give_the_same_outputs() -> None:
+    genome = _grown(14, 30, False, ("tanh", "identity"), n_inputs=6)
+    net = compile(genome)
+    X = np.random.default_rng(9).normal(size=(40, 6))
+    frozen = X.copy()
+    frozen.setflags(write=False)
+    assert input_basis(frozen) is input_basis(frozen)  # found by identity: it can not change
+    view = X[:]
+    view.setflags(write=False)  # read-only view of a writeable array: values may still change
+    assert input_basis(view).source is None
+    np.testing.assert_array_equal(
+        net.forward(genome.weights, input_basis(X)), net.forward(genome.weights, X)
+    )
+    with pytest.raises(ValueError, match="n_inputs=6"):
+        net.forward(genome.weights, input_basis(X[:, :5]))
