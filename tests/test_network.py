@@ -240,7 +240,8 @@ def test_inputs_prepared_once_give_the_same_outputs() -> None:
     frozen = X.copy()
     frozen.setflags(write=False)
     assert input_basis(frozen) is input_basis(frozen)  # found by identity: it can not change
-    view = X[:]
+    other = X + 1.0
+    view = other[:]
     view.setflags(write=False)  # read-only view of a writeable array: values may still change
     assert input_basis(view).source is None
     np.testing.assert_array_equal(
