@@ -81,7 +81,8 @@ class MutationParams:
     def __post_init__(self) -> None:
         for name in OPERATOR_NAMES:
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+            number = isinstance(value, int | float) and not isinstance(value, bool)
+            if not (number and math.isfinite(value) and value >= 0):
                 raise ValueError(
                     f"MutationParams.{name} must be a finite number >= 0, got {value!r}"
                 )

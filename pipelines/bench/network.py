@@ -163,6 +163,9 @@ def run(quick: bool) -> dict[str, Any]:
     W = genome.weights + np.random.default_rng(1).normal(0.0, 0.5, size=(LAM, SIZE))
     net = compile(genome)
     moves = net.forward(W, X)
+    expected = np.stack([reference_forward(genome.with_weights(w), X) for w in W])
+    if not np.allclose(moves, expected, rtol=1e-10, atol=1e-10):  # never time a wrong path
+        raise RuntimeError("compiled forward disagrees with reference_forward")
     neat_net, neat_size = _neat_network()
     samples = X.tolist()
 
