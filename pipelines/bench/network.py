@@ -17,6 +17,7 @@ per core; wall-clock figures are reported alongside.
 
 from __future__ import annotations
 
+import os
 import tempfile
 import time
 from collections.abc import Callable
@@ -157,6 +158,7 @@ def _timed(
 def run(quick: bool) -> dict[str, Any]:
     """Figures of the three evaluators, side by side (module docstring)."""
     min_seconds, repeats = (0.05, 2) if quick else (0.3, 7)
+    load_before = os.getloadavg()[0]
     task = load_task()
     X = task.inputs
     genome = grown_genome()
@@ -195,6 +197,7 @@ def run(quick: bool) -> dict[str, Any]:
         "lam": LAM,
         "n_tasks": int(X.shape[0]),
         "timing": f"best of {repeats} repeats, process CPU time, one BLAS thread",
+        "load_average_1min": [load_before, os.getloadavg()[0]],  # others share the 2 cores
         **figures,
         "speedup_vs_neat_python": batched / figures["neat_python"]["evals_per_s"],
         "speedup_vs_reference": batched / figures["reference"]["evals_per_s"],
