@@ -52,7 +52,9 @@ class TrackingConfig:
     ``artifact_location``: artifact root of a *new* experiment (``None``: next to a SQLite store,
     ``mlartifacts/``; the server's own for ``http`` URIs); ``retries``: attempts for a store
     call that fails with "database is locked" or a dropped connection, with exponential backoff
-    from ``retry_seconds``.
+    from ``retry_seconds``; ``writer``: ``inline`` writes metric batches in the job's process,
+    ``process`` in a writer process (the loop does not wait on the store), ``auto`` chooses
+    ``process`` for runs of at least 1000 generations (NEAT).
     """
 
     uri: str = "sqlite:///mlflow.db"
@@ -60,6 +62,7 @@ class TrackingConfig:
     artifact_location: str | None = None
     retries: int = 8
     retry_seconds: float = 0.2
+    writer: str = "auto"
 
 
 @dataclass
@@ -80,6 +83,18 @@ class Config:
     task: TaskConfig = field(default_factory=TaskConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     algorithm: Any = MISSING
+
+
+WRITERS = ("auto", "inline", "process")
+#: ``tracking.writer=auto`` writes in a separate process from this many generations on.
+BACKGROUND_FROM_GENERATIONS = 1000
+
+
+def background_writer(cfg: DictConfig) -> bool:
+    """Whether the job's metrics are written by a separate process (``tracking.writer``)."""
+    writer = cfg.tracking.writer
+    auto = cfg.algorithm.generations >= BACKGROUND_FROM_GENERATIONS
+    return writer == "process" or (writer == "auto" and auto)
 
 
 class ConfigError(ValueError):
@@ -184,6 +199,8 @@ def validate(cfg: DictConfig, registry: Registry) -> Any:
             raise ConfigError(f"{key}={cfg[key]}: must be a number >= 0")
     if cfg.tracking.retries < 1:
         raise ConfigError(f"tracking.retries={cfg.tracking.retries}: must be an integer >= 1")
+    if cfg.tracking.writer not in WRITERS:
+        raise ConfigError(f"tracking.writer={cfg.tracking.writer!r}: allowed: {', '.join(WRITERS)}")
     if cfg.task.path is not None and not Path(cfg.task.path).is_file():
         raise ConfigError(f"task.path={cfg.task.path!r}: no such file")
     entry = registry[name]

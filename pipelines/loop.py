@@ -55,6 +55,7 @@ class Job:
     save_seconds: float
     progress_seconds: float
     seed: int
+    background_writer: bool = False
 
 
 def _encode(points: list[Point]) -> list[list[Any]]:
@@ -161,7 +162,7 @@ def loop(
     resume: bool,
 ) -> Any:
     """Run the job's generations in ``run_id``; returns the final state. Ends the MLflow run."""
-    logger = MetricLogger(client, run_id, retry)
+    logger = MetricLogger(client, run_id, retry, background=job.background_writer)
     if resume:
         logger.skip = logged_steps(client, run_id, retry)
         retry(lambda: client.update_run(run_id, status="RUNNING"), "reopening the run")
@@ -176,10 +177,10 @@ def loop(
                 "run_id": run_id,
                 "next_generation": next_generation,
                 "wall_time_s": wall,
-                "pending": _encode(logger.buffer),
+                "pending": _encode(logger.unwritten()),
             }
             save_checkpoint(job.run_dir / CHECKPOINT, state, meta)
-            logger.flush()
+            logger.flush(wait=False)
 
     label = f"{job.algorithm_name} seed {job.seed}: "
     progress = Progress(job.generations, job.progress_seconds, label, first_generation=generation)
@@ -189,15 +190,16 @@ def loop(
         with guard.installed():
             try:
                 while generation < job.generations:
-                    new_state, metrics = algorithm.step(state)
-                    now = time.perf_counter()
-                    wall, clock = wall + (now - clock), now
-                    state, metrics = new_state, {**metrics, "wall_time_s": wall}
-                    logger.log(generation, metrics)
-                    generation += 1
-                    if now - last_save >= job.save_seconds or generation == job.generations:
-                        save(generation)
-                        last_save = time.perf_counter()
+                    new_state, metrics = algorithm.step(state)  # a signal abandons this step
+                    with guard.critical():  # state, metrics and generation advance together
+                        now = time.perf_counter()
+                        wall, clock = wall + (now - clock), now
+                        state, metrics = new_state, {**metrics, "wall_time_s": wall}
+                        logger.log(generation, metrics)
+                        generation += 1
+                        if now - last_save >= job.save_seconds or generation == job.generations:
+                            save(generation)
+                            last_save = time.perf_counter()
                     progress.update(generation - 1, metrics)
                 status = "FINISHED"
             except (Interrupted, KeyboardInterrupt):
@@ -205,10 +207,10 @@ def loop(
                 status = "KILLED"
                 raise
     finally:
-        if status != "FINISHED":
-            try:
-                logger.flush()
-            finally:
+        try:
+            logger.close()
+        finally:
+            if status != "FINISHED":
                 retry(lambda: client.set_terminated(run_id, status), f"marking run {status}")
     return state
 

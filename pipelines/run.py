@@ -30,6 +30,7 @@ from pipelines.config import (
     ConfigError,
     algorithm_values,
     as_dict,
+    background_writer,
     register_schemas,
     validate,
 )
@@ -94,6 +95,7 @@ def run(cfg: DictConfig) -> str:
         save_seconds=cfg.save_seconds,
         progress_seconds=cfg.progress_seconds,
         seed=cfg.seed,
+        background_writer=background_writer(cfg),
     )
     with threadpool_limits(limits=1):
         state = loop.loop(job, algorithm, task, client, run_id, retry, resume=cfg.resume)

@@ -19,10 +19,13 @@ from __future__ import annotations
 
 import json
 import logging
+import multiprocessing
 import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterable, Mapping
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -163,21 +166,55 @@ def logged_steps(client: MlflowClient, run_id: str, retry: Retry) -> dict[str, s
 Point = tuple[str, float, int, int]
 
 
+def write_points(client: MlflowClient, run_id: str, points: list[Point], retry: Retry) -> None:
+    """``log_batch`` ``points`` into ``run_id``, ``MAX_BATCH`` at a time.
+
+    A point keeps its original timestamp, so writing it twice is a no-op (MLflow's metric key is
+    (key, timestamp, step, value)): re-sending after a crash cannot duplicate it.
+    """
+    for i in range(0, len(points), MAX_BATCH):
+        metrics = [Metric(k, v, t, s) for k, v, t, s in points[i : i + MAX_BATCH]]
+        retry(
+            partial(client.log_batch, run_id, metrics=metrics),
+            f"logging {len(metrics)} metrics to run {run_id}",
+        )
+
+
+_WRITER: tuple[MlflowClient, Retry] | None = None
+
+
+def _writer_init(uri: str, retry: Retry) -> None:
+    global _WRITER
+    _WRITER = (MlflowClient(tracking_uri=uri), retry)
+
+
+def _writer_write(run_id: str, points: list[Point]) -> int:
+    assert _WRITER is not None, "writer process not initialised"
+    write_points(_WRITER[0], run_id, points, _WRITER[1])
+    return len(points)
+
+
 @dataclass
 class MetricLogger:
     """Buffers ``(key, value, timestamp_ms, step)`` points; ``flush`` writes them in batches.
 
     ``skip``: steps already in the store per key (``logged_steps``); such points are dropped, so
-    re-logging after a resume cannot duplicate a step. ``write_seconds`` accumulates the time
-    spent writing (the logging overhead).
+    re-logging after a resume cannot duplicate a step. ``background=True`` hands batches to one
+    writer process (``spawn``): MLflow's SQLAlchemy store spends ~0.14 ms of CPU per metric, 4% of
+    a NEAT generation, which the generation loop then does not wait for
+    (``pipelines.bench.tracking``). ``unwritten()`` is what a checkpoint must carry: the points
+    not yet acknowledged by the store. ``wait_seconds`` accumulates the time the loop spent here.
     """
 
     client: MlflowClient
     run_id: str
     retry: Retry = field(default_factory=Retry)
     skip: dict[str, set[int]] = field(default_factory=dict)
+    background: bool = False
     buffer: list[Point] = field(default_factory=list)
-    write_seconds: float = 0.0
+    wait_seconds: float = 0.0
+    _pool: ProcessPoolExecutor | None = None
+    _in_flight: list[tuple[Future[int], list[Point]]] = field(default_factory=list)
 
     def log(self, step: int, metrics: Mapping[str, float], timestamp_ms: int | None = None) -> None:
         """Buffer one generation's metrics (step = generation, 0-based)."""
@@ -185,25 +222,64 @@ class MetricLogger:
         self.extend((key, float(value), stamp, step) for key, value in metrics.items())
 
     def extend(self, points: Iterable[Point]) -> None:
-        """Buffer points (e.g. the unflushed ones a checkpoint carried), minus skipped steps."""
+        """Buffer points (e.g. the unwritten ones a checkpoint carried), minus skipped steps."""
         for point in points:
             if point[3] not in self.skip.get(point[0], ()):
                 self.buffer.append(point)
 
-    def flush(self) -> None:
-        """Write every buffered point, ``MAX_BATCH`` at a time; on error the rest stays buffered."""
+    def unwritten(self) -> list[Point]:
+        """Points not yet acknowledged by the store (in flight or buffered)."""
+        self._collect(wait=False)
+        return [p for _, points in self._in_flight for p in points] + self.buffer
+
+    def _collect(self, wait: bool) -> None:
+        """Drop finished writes; a failed one is re-raised (a dead writer: rewritten in-line)."""
+        still: list[tuple[Future[int], list[Point]]] = []
+        for future, points in self._in_flight:
+            if not (wait or future.done()):
+                still.append((future, points))
+                continue
+            try:
+                future.result()
+            except BrokenProcessPool:
+                log.warning("metric writer process died; writing %d points in-line", len(points))
+                self._pool = None
+                write_points(self.client, self.run_id, points, self.retry)
+        self._in_flight = still
+
+    def flush(self, wait: bool = True) -> None:
+        """Write every buffered point (in the background: hand it over; ``wait``: until stored).
+
+        On an error the points stay buffered (or in flight) and the error propagates.
+        """
         start = time.perf_counter()
         try:
-            while self.buffer:
-                chunk = self.buffer[:MAX_BATCH]
-                metrics = [Metric(key, value, stamp, step) for key, value, stamp, step in chunk]
-                self.retry(
-                    partial(self.client.log_batch, self.run_id, metrics=metrics),
-                    f"logging {len(metrics)} metrics to run {self.run_id}",
+            if self.background and self.buffer:
+                if self._pool is None:
+                    context = multiprocessing.get_context("spawn")
+                    self._pool = ProcessPoolExecutor(
+                        1, context, initializer=_writer_init, initargs=(self._uri(), self.retry)
+                    )
+                points, self.buffer = self.buffer, []
+                self._in_flight.append(
+                    (self._pool.submit(_writer_write, self.run_id, points), points)
                 )
-                del self.buffer[: len(chunk)]
+            elif self.buffer:
+                write_points(self.client, self.run_id, self.buffer, self.retry)
+                self.buffer = []
+            self._collect(wait=wait)
         finally:
-            self.write_seconds += time.perf_counter() - start
+            self.wait_seconds += time.perf_counter() - start
+
+    def close(self) -> None:
+        """Wait for every write, then stop the writer process."""
+        self.flush(wait=True)
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+    def _uri(self) -> str:
+        return str(self.client.tracking_uri)
 
 
 #: File in a sweep directory naming the sweep's parent run (written by the Hydra callback).

@@ -9,11 +9,6 @@ yaml) covers the machinery whatever has landed.
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
-import os
-import subprocess
-import sys
-import textwrap
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -21,6 +16,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 from omegaconf import DictConfig, OmegaConf
+from pipeline_toy import run_cli, toy_search_path
 
 from eant2.protocol import ALGORITHMS, Registry, load_all
 from pipelines.cli import check
@@ -33,76 +29,7 @@ from pipelines.config import (
     validate,
 )
 
-TOY_MODULE = '''
-"""A test-only algorithm: fitness -1/(generation+1), for config and pipeline tests."""
-import dataclasses
-import numpy as np
-
-@dataclasses.dataclass(frozen=True)
-class ToyParams:
-    scale: float = 1.0
-    population_size: int = 4
-
-    def __post_init__(self) -> None:
-        if not self.scale > 0:
-            raise ValueError(f"scale={self.scale}: must be > 0")
-        if self.population_size < 1:
-            raise ValueError(f"population_size={self.population_size}: must be an integer >= 1")
-
-class Toy:
-    def __init__(self, params: ToyParams) -> None:
-        self.params = params
-
-    def init(self, task, rng):
-        return (0, float(rng.normal()))
-
-    def step(self, state):
-        k, x = state
-        return (k + 1, x), {"best_fitness": -self.params.scale / (k + 1), "best_size": 3.0,
-                            "mean_fitness": -2.0 / (k + 1), "best_hidden": 0.0,
-                            "test_fitness": -1.1 / (k + 1), "evaluations": 4.0 * (k + 1)}
-
-    def best(self, state):
-        return lambda x: np.zeros((len(x), 3))
-
-    def controller_artifact(self, state):
-        return {"toy.json": {"generation": state[0], "x": state[1]}}
-
-class ToyTask:
-    n_inputs, n_outputs = 10, 3
-    inputs = test_inputs = np.zeros((4, 10))
-
-    def fitness(self, moves):
-        return -np.abs(moves).sum(axis=(-1, -2))
-
-    test_fitness = fitness
-
-def load_task(path=None):
-    return ToyTask()
-'''
-
-TOY_YAML = "name: toy\ngenerations: 3\nscale: 1.0\npopulation_size: 4\n"
-
 EXPERIMENTS = sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml"))
-
-
-def toy_search_path(root: Path, register_in: Registry | None = None) -> list[str]:
-    """Write ``toy_algorithm.py`` and ``algorithm/toy.yaml`` under ``root``; the overrides to use
-    them. With ``register_in``, also register ``toy`` there (in-process tests)."""
-    (root / "algorithm").mkdir(parents=True, exist_ok=True)
-    (root / "algorithm" / "toy.yaml").write_text(TOY_YAML)
-    (root / "toy_algorithm.py").write_text(textwrap.dedent(TOY_MODULE))
-    if register_in is not None and "toy" not in register_in:
-        spec = importlib.util.spec_from_file_location("toy_algorithm", root / "toy_algorithm.py")
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        register_in.register("toy", module.ToyParams)(module.Toy)
-    return [
-        f"hydra.searchpath=[file://{root}]",
-        "algorithm=toy",
-        "task._target_=toy_algorithm.load_task",
-    ]
 
 
 @pytest.fixture(scope="module")
@@ -221,26 +148,12 @@ def test_check_expands_a_sweep_and_finds_the_bad_job(registry: Registry) -> None
         check([*toy, "seed=0,1"], registry)
     # the experiment's own sweep (hydra.sweeper.params) counts too
     assert check(["-m", *toy, "experiment=paper"], registry) == 5
-
-
-def _run_cli(tmp_path: Path, *overrides: str) -> subprocess.CompletedProcess[str]:
-    toy = toy_search_path(tmp_path / "conf")
-    env = os.environ | {"PYTHONPATH": str(tmp_path / "conf")}
-    env.pop("HYDRA_FULL_ERROR", None)
-    flags = [o for o in overrides if o.startswith("-")]
-    rest = [o for o in overrides if not o.startswith("-")]
-    code = (
-        "import toy_algorithm as t; from eant2.protocol import ALGORITHMS; "
-        "ALGORITHMS.register('toy', t.ToyParams)(t.Toy); from pipelines.run import main; main()"
-    )
-    return subprocess.run(
-        [sys.executable, "-c", code, *flags, *toy, "experiment=smoke", *rest],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    with pytest.raises(ConfigError, match="experiment=nope: no such experiment; allowed: paper"):
+        check([*toy, "experiment=nope"], registry)
+    with pytest.raises(
+        ConfigError, match="tracking=nope: no such tracking; allowed: local, server"
+    ):
+        check([*toy, "tracking=nope"], registry)
 
 
 @pytest.mark.parametrize(
@@ -250,14 +163,13 @@ def _run_cli(tmp_path: Path, *overrides: str) -> subprocess.CompletedProcess[str
         (["algorithm.population_size=-3"], "population_size=-3: must be an integer >= 1"),
         (["seed=abc"], "error: seed=abc: Value 'abc' of type 'str' could not be converted to"),
         (["algorithm.bogus=1"], "error: algorithm.bogus: unknown key; allowed: name, generations"),
-        (["experiment=nope"], "error: experiment=nope: no such experiment; allowed: paper, quick"),
         (["-m", "seed=0,1", "algorithm.scale=-1,1"], "scale=-1.0: must be > 0"),
     ],
 )
 def test_bad_override_exits_2_with_one_line_and_creates_nothing(
     tmp_path: Path, overrides: list[str], message: str
 ) -> None:
-    result = _run_cli(tmp_path, *overrides)
+    result = run_cli(tmp_path, *overrides)
     assert result.returncode == 2, result.stderr
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], result.stderr
@@ -267,8 +179,25 @@ def test_bad_override_exits_2_with_one_line_and_creates_nothing(
     assert not (tmp_path / "outputs").exists() and not (tmp_path / "multirun").exists()
 
 
-def test_good_override_runs_the_toy(tmp_path: Path) -> None:
-    result = _run_cli(tmp_path, "seed=3", "algorithm.generations=2")
-    assert result.returncode == 0, result.stderr
-    assert (tmp_path / "mlflow.db").exists()
-    assert "gen 2/2" in result.stdout
+@pytest.mark.parametrize(
+    ("experiment", "expected"),
+    [
+        ("paper", {"eant2": 15, "neat": 100_000, "jacobian": 1, "no_move": 1}),
+        ("quick", {"eant2": 5, "neat": 3000, "jacobian": 1, "no_move": 1}),
+    ],
+)
+def test_generations_differ_per_algorithm_within_one_experiment(
+    registry: Registry, experiment: str, expected: dict[str, int]
+) -> None:
+    """experiment/per_algorithm/<experiment>_<algorithm>.yaml adjusts one algorithm only."""
+    landed = set(available_algorithms(ALGORITHMS))
+    for name, generations in expected.items():
+        if name not in landed:
+            continue
+        cfg = _compose([f"algorithm={name}", f"experiment={experiment}"])
+        assert cfg.algorithm.generations == generations, name
+    if "neat" in landed:
+        assert _compose(["algorithm=neat", "experiment=paper"]).algorithm.pop_size == 150
+        assert _compose(["algorithm=neat", "experiment=quick"]).algorithm.pop_size == 30
+        overridden = _compose(["algorithm=neat", "experiment=paper", "algorithm.generations=7"])
+        assert overridden.algorithm.generations == 7  # the command line wins

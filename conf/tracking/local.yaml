@@ -4,3 +4,4 @@ experiment_name: default
 artifact_location: null
 retries: 8
 retry_seconds: 0.2
+writer: auto

@@ -1,0 +1,191 @@
+"""``python -m pipelines.run`` end to end: runs, sweeps, interruption and resume, into MLflow.
+
+Every test uses its own temporary working directory, store and outputs. The toy algorithm
+(``pipeline_toy``) runs through the real CLI in a subprocess; the joblib sweep runs the project's
+algorithms that have landed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from mlflow import MlflowClient
+from mlflow.entities import Run
+from pipeline_toy import run_cli, toy_command
+
+from eant2.protocol import METRIC_NAMES, load_all
+from pipelines.config import available_algorithms
+
+METRICS = (*METRIC_NAMES, "wall_time_s")
+
+
+def _client(tmp_path: Path) -> MlflowClient:
+    return MlflowClient(f"sqlite:///{tmp_path / 'mlflow.db'}")
+
+
+def _runs(client: MlflowClient) -> list[Run]:
+    ids = [e.experiment_id for e in client.search_experiments()]
+    return list(client.search_runs(ids))
+
+
+def _history(client: MlflowClient, run_id: str, key: str) -> list[tuple[int, float]]:
+    return sorted((m.step, m.value) for m in client.get_metric_history(run_id, key))
+
+
+def _assert_complete(client: MlflowClient, run: Run, generations: int) -> None:
+    """One point per generation for every metric: no gaps, no duplicates."""
+    for key in METRICS:
+        steps = [s for s, _ in _history(client, run.info.run_id, key)]
+        assert steps == list(range(generations)), (run.data.tags.get("algorithm"), key, steps)
+
+
+def test_a_run_logs_params_tags_metrics_and_artifacts(tmp_path: Path) -> None:
+    result = run_cli(tmp_path, "seed=4", "algorithm.generations=5", "algorithm.scale=2.0")
+    assert result.returncode == 0, result.stderr
+    client = _client(tmp_path)
+    (run,) = _runs(client)
+    assert run.info.status == "FINISHED"
+    tags = run.data.tags
+    assert (tags["algorithm"], tags["seed"], tags["experiment"]) == ("toy", "4", "smoke")
+    assert tags["hydra_job"] == "run" and len(tags["git_commit"]) >= 7
+    params = run.data.params
+    assert params["algorithm.scale"] == "2.0" and params["seed"] == "4"
+    assert params["algorithm.generations"] == "5" and params["tracking.experiment_name"] == "smoke"
+    _assert_complete(client, run, 5)
+    best = _history(client, run.info.run_id, "best_fitness")
+    assert best[-1][1] > best[0][1]  # the toy improves every generation
+    wall = [v for _, v in _history(client, run.info.run_id, "wall_time_s")]
+    assert wall == sorted(wall) and wall[0] > 0
+    artifacts = {a.path for a in client.list_artifacts(run.info.run_id)}
+    assert {"config.yaml", "best"} <= artifacts
+    best_json = client.download_artifacts(run.info.run_id, "best/toy.json", str(tmp_path))
+    assert json.loads(Path(best_json).read_text()) == {"generation": 5}
+    assert "toy seed 4: gen 5/5" in result.stdout
+    assert (tmp_path / "mlartifacts").is_dir()  # next to the store, not in the repository
+
+
+def test_basic_sweep_makes_children_of_one_parent(tmp_path: Path) -> None:
+    result = run_cli(tmp_path, "-m", "seed=0,1,2", "algorithm.generations=3")
+    assert result.returncode == 0, result.stderr
+    client = _client(tmp_path)
+    runs = _runs(client)
+    parents = [r for r in runs if "mlflow.parentRunId" not in r.data.tags]
+    children = [r for r in runs if "mlflow.parentRunId" in r.data.tags]
+    assert len(parents) == 1 and parents[0].info.status == "FINISHED"
+    assert sorted(r.data.tags["seed"] for r in children) == ["0", "1", "2"]
+    for child in children:
+        assert child.data.tags["mlflow.parentRunId"] == parents[0].info.run_id
+        assert child.info.status == "FINISHED"
+        _assert_complete(client, child, 3)
+    # different seeds, different noise: the runs are not copies of each other
+    finals = {_history(client, c.info.run_id, "best_fitness")[-1][1] for c in children}
+    assert len(finals) == 3
+
+
+def _wait_for_checkpoint(run_dir: Path, generation: int, process: subprocess.Popen[str]) -> None:
+    from eant2.checkpoint import read_header
+
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline:
+        path = run_dir / "checkpoint.ckpt"
+        if path.is_file() and read_header(path).meta["next_generation"] >= generation:
+            return
+        assert process.poll() is None, process.communicate()
+        time.sleep(0.05)
+    raise AssertionError(f"no checkpoint of generation {generation} within 90 s")
+
+
+COMMON = ["seed=7", "algorithm.generations=8", "algorithm.sleep_seconds=0.25"]
+
+
+@pytest.fixture(scope="module")
+def undisturbed(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[tuple[int, float]]]:
+    """Histories of the run the interrupted ones must reproduce (wall time aside)."""
+    reference = tmp_path_factory.mktemp("reference")
+    assert run_cli(reference, *COMMON).returncode == 0
+    client = _client(reference)
+    run_id = _runs(client)[0].info.run_id
+    return {k: _history(client, run_id, k) for k in METRICS if k != "wall_time_s"}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+def test_interrupted_run_resumes_to_the_same_history(
+    tmp_path: Path, sig: signal.Signals, undisturbed: dict[str, list[tuple[int, float]]]
+) -> None:
+    """Kill during generation k, resume: identical to an undisturbed run, nothing twice."""
+    common, expected = COMMON, undisturbed
+
+    run_dir = tmp_path / "out"
+    argv, env = toy_command(tmp_path, *common, f"hydra.run.dir={run_dir}")
+    process = subprocess.Popen(argv, cwd=tmp_path, env=env, text=True, stderr=subprocess.PIPE)
+    _wait_for_checkpoint(run_dir, 3, process)
+    time.sleep(0.1)  # inside a generation
+    process.send_signal(sig)
+    _, stderr = process.communicate(timeout=60)
+    client = _client(tmp_path)
+    (run,) = _runs(client)
+    if sig == signal.SIGTERM:
+        assert process.returncode == 128 + signal.SIGTERM, stderr
+        assert run.info.status == "KILLED"
+    else:
+        assert process.returncode == -signal.SIGKILL
+        assert run.info.status == "RUNNING"  # no chance to clean up
+
+    resumed = run_cli(tmp_path, *common, f"hydra.run.dir={run_dir}", "resume=true")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "resuming from" in resumed.stdout
+    (run,) = _runs(client)  # the same MLflow run, continued
+    assert run.info.status == "FINISHED"
+    _assert_complete(client, run, 8)
+    for key, points in expected.items():
+        assert _history(client, run.info.run_id, key) == points, key
+
+
+def test_resume_without_a_run_fails_with_one_line(tmp_path: Path) -> None:
+    result = run_cli(tmp_path, f"hydra.run.dir={tmp_path / 'empty'}", "resume=true")
+    assert result.returncode == 2
+    (line,) = result.stderr.strip().splitlines()[-1:]
+    assert line.startswith("error: resume=true: ") and "holds no run" in line
+
+
+@pytest.mark.slow
+def test_joblib_sweep_into_a_fresh_sqlite_store(tmp_path: Path) -> None:
+    """2 parallel workers, one fresh store: every child FINISHED, every history complete."""
+    wanted = ("eant2", "neat", "jacobian")
+    algorithms = [a for a in wanted if a in available_algorithms(load_all())]
+    assert algorithms, "no algorithm of the sweep has landed"
+    env = os.environ.copy()
+    env.pop("HYDRA_FULL_ERROR", None)
+    argv = [
+        *("-m", "experiment=smoke", f"algorithm={','.join(algorithms)}", "seed=0,1"),
+        *("hydra/launcher=joblib", "hydra.launcher.n_jobs=2"),
+    ]
+    result = subprocess.run(
+        [sys.executable, "-m", "pipelines.run", *argv],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    client = _client(tmp_path)
+    runs = _runs(client)
+    (parent,) = [r for r in runs if "mlflow.parentRunId" not in r.data.tags]
+    children = [r for r in runs if r.data.tags.get("mlflow.parentRunId") == parent.info.run_id]
+    assert parent.info.status == "FINISHED"
+    assert len(children) == 2 * len(algorithms) == len(runs) - 1
+    assert {(c.data.tags["algorithm"], c.data.tags["seed"]) for c in children} == {
+        (a, s) for a in algorithms for s in ("0", "1")
+    }
+    for child in children:
+        assert child.info.status == "FINISHED"
+        _assert_complete(client, child, int(child.data.params["algorithm.generations"]))

@@ -1,0 +1,237 @@
+"""Tracking: retries, batched metrics with explicit steps, the store made once, a real server.
+
+Stores live in temporary directories; the server test starts ``mlflow server`` on 127.0.0.1 on a
+free port itself, waits a bounded time for it and kills it at the end.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from mlflow import MlflowClient
+from mlflow.exceptions import MlflowException
+from mlflow.protos.databricks_pb2 import TEMPORARILY_UNAVAILABLE
+from pipeline_toy import run_cli
+
+from pipelines.tracking import (
+    MAX_BATCH,
+    MetricLogger,
+    Retry,
+    default_artifact_location,
+    flatten,
+    is_transient,
+    logged_steps,
+    prepare_store,
+)
+
+
+class _Flaky:
+    """Fails with ``error`` ``failures`` times, then returns ``"ok"``."""
+
+    def __init__(self, error: Exception, failures: int) -> None:
+        self.error, self.failures, self.calls = error, failures, 0
+
+    def __call__(self) -> str:
+        self.calls += 1
+        if self.calls <= self.failures:
+            raise self.error
+        return "ok"
+
+
+def test_locked_database_is_retried_with_backoff_then_succeeds() -> None:
+    call = _Flaky(MlflowException("(sqlite3.OperationalError) database is locked"), failures=3)
+    start = time.perf_counter()
+    assert Retry(attempts=5, base_seconds=0.01)(call, "logging") == "ok"
+    assert call.calls == 4
+    assert time.perf_counter() - start >= 0.01 + 0.02 + 0.04  # exponential backoff
+
+
+def test_retries_are_bounded_and_only_for_transient_errors() -> None:
+    locked = _Flaky(MlflowException("database is locked"), failures=10)
+    with pytest.raises(MlflowException, match="locked"):
+        Retry(attempts=3, base_seconds=0.0)(locked, "logging")
+    assert locked.calls == 3
+    bad = _Flaky(MlflowException("Invalid value for metric"), failures=10)
+    with pytest.raises(MlflowException, match="Invalid"):
+        Retry(attempts=3, base_seconds=0.0)(bad, "logging")
+    assert bad.calls == 1
+    assert is_transient(MlflowException("busy", error_code=TEMPORARILY_UNAVAILABLE))
+    assert not is_transient(ValueError("database is fine"))
+
+
+def test_flatten_gives_dotted_params() -> None:
+    tree = {"seed": 0, "algorithm": {"name": "neat", "pop_size": 30}, "task": {"path": None}}
+    assert flatten(tree) == {
+        "seed": "0",
+        "algorithm.name": "neat",
+        "algorithm.pop_size": "30",
+        "task.path": "None",
+    }
+
+
+@pytest.fixture
+def store(tmp_path: Path) -> tuple[MlflowClient, str, str]:
+    uri = f"sqlite:///{tmp_path / 'sub' / 'mlflow.db'}"
+    client, experiment_id = prepare_store(uri, "test", None, Retry())
+    return client, experiment_id, uri
+
+
+def test_prepare_store_is_idempotent_and_keeps_artifacts_next_to_the_store(
+    store: tuple[MlflowClient, str, str], tmp_path: Path
+) -> None:
+    client, experiment_id, uri = store
+    _, same_id = prepare_store(uri, "test", None, Retry())
+    assert same_id == experiment_id
+    location = client.get_experiment(experiment_id).artifact_location
+    assert location == default_artifact_location(uri, "test")
+    assert location == (tmp_path / "sub" / "mlartifacts" / "test").as_uri()
+
+
+class _Counting:
+    """Wraps a client and counts ``log_batch`` calls and their sizes."""
+
+    def __init__(self, client: MlflowClient) -> None:
+        self.client, self.sizes = client, []  # type: ignore[var-annotated]
+        self.tracking_uri = client.tracking_uri
+
+    def log_batch(self, run_id: str, metrics: Any = (), **kwargs: Any) -> None:
+        self.sizes.append(len(metrics))
+        self.client.log_batch(run_id, metrics=metrics, **kwargs)
+
+
+def test_metrics_are_written_in_batches_with_explicit_steps(
+    store: tuple[MlflowClient, str, str],
+) -> None:
+    client, experiment_id, _ = store
+    run_id = client.create_run(experiment_id).info.run_id
+    counting = _Counting(client)
+    logger = MetricLogger(counting, run_id)  # type: ignore[arg-type]
+    for generation in range(400):
+        logger.log(generation, {"best_fitness": -1.0 / (generation + 1), "best_size": 3.0, "x": 1})
+    assert counting.sizes == []  # nothing is written before a flush
+    logger.flush()
+    assert counting.sizes == [MAX_BATCH, 200]  # 1200 points, at most 1000 per request
+    history = client.get_metric_history(run_id, "best_fitness")
+    assert sorted(m.step for m in history) == list(range(400))
+    assert logger.buffer == []
+
+
+def test_resumed_logger_skips_steps_already_in_the_store(
+    store: tuple[MlflowClient, str, str],
+) -> None:
+    client, experiment_id, _ = store
+    run_id = client.create_run(experiment_id).info.run_id
+    first = MetricLogger(client, run_id)
+    for generation in range(5):
+        first.log(generation, {"best_fitness": float(generation)})
+    first.flush()
+    # a resumed job recomputes generations 3..7 (after a crash past its checkpoint)
+    second = MetricLogger(client, run_id, skip=logged_steps(client, run_id, Retry()))
+    for generation in range(3, 8):
+        second.log(generation, {"best_fitness": 100.0 + generation})
+    second.flush()
+    history = sorted((m.step, m.value) for m in client.get_metric_history(run_id, "best_fitness"))
+    kept = [(s, float(s)) for s in range(5)]
+    assert history == [*kept, (5, 105.0), (6, 106.0), (7, 107.0)]
+
+
+def test_background_writer_stores_everything_and_reports_what_is_in_flight(
+    store: tuple[MlflowClient, str, str],
+) -> None:
+    client, experiment_id, _ = store
+    run_id = client.create_run(experiment_id).info.run_id
+    logger = MetricLogger(client, run_id, background=True)
+    for generation in range(2500):
+        logger.log(generation, {"best_fitness": float(generation), "best_size": 1.0})
+        if generation % 500 == 499:
+            logger.flush(wait=False)
+            assert len(logger.unwritten()) <= 2 * (generation + 1)
+    logger.close()
+    assert logger.unwritten() == []
+    for key in ("best_fitness", "best_size"):
+        steps = sorted(m.step for m in client.get_metric_history(run_id, key))
+        assert steps == list(range(2500))
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+@pytest.fixture
+def mlflow_server(tmp_path: Path) -> Iterator[str]:
+    """``mlflow server`` on 127.0.0.1 with a SQLite backend; killed at the end."""
+    port = _free_port()
+    root = tmp_path / "server"
+    root.mkdir()
+    server = subprocess.Popen(
+        [
+            *(sys.executable, "-m", "mlflow", "server", "--host", "127.0.0.1"),
+            *("--port", str(port), "--workers", "1"),
+            *("--backend-store-uri", f"sqlite:///{root / 'server.db'}"),
+            *("--artifacts-destination", str(root / "artifacts")),
+        ],
+        cwd=root,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 120
+        while True:
+            try:
+                with urllib.request.urlopen(f"{url}/health", timeout=2) as response:
+                    if response.status == 200:
+                        break
+            except OSError:
+                pass
+            assert server.poll() is None, "mlflow server exited"
+            assert time.monotonic() < deadline, "mlflow server did not answer within 120 s"
+            time.sleep(0.5)
+        yield url
+    finally:
+        os.killpg(server.pid, signal.SIGTERM)
+        try:
+            server.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(server.pid, signal.SIGKILL)
+            server.wait()
+
+
+@pytest.mark.slow
+def test_a_sweep_against_a_real_mlflow_server(mlflow_server: str, tmp_path: Path) -> None:
+    result = run_cli(
+        tmp_path,
+        "-m",
+        "tracking=server",
+        f"tracking.uri={mlflow_server}",
+        "seed=0,1",
+        "algorithm.generations=4",
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert not (tmp_path / "mlflow.db").exists()  # everything went to the server
+    client = MlflowClient(mlflow_server)
+    (experiment,) = [e for e in client.search_experiments() if e.name == "smoke"]
+    runs = client.search_runs([experiment.experiment_id])
+    (parent,) = [r for r in runs if "mlflow.parentRunId" not in r.data.tags]
+    children = [r for r in runs if r.data.tags.get("mlflow.parentRunId") == parent.info.run_id]
+    assert parent.info.status == "FINISHED" and len(children) == 2
+    for child in children:
+        assert child.info.status == "FINISHED"
+        history = client.get_metric_history(child.info.run_id, "best_fitness")
+        assert sorted(m.step for m in history) == [0, 1, 2, 3]
+        paths = {a.path for a in client.list_artifacts(child.info.run_id, "best")}
+        assert paths == {"best/toy.json"}
