@@ -8,6 +8,7 @@ import dataclasses
 import itertools
 import os
 import random
+import re
 import signal
 import threading
 import time
@@ -20,7 +21,7 @@ import pytest
 
 from eant2.algorithm import EANT2, EANT2Params, EANT2State
 from eant2.checkpoint import load_checkpoint, save_checkpoint
-from eant2.parallel import ProcessExecutor
+from eant2.parallel import ProcessExecutor, WorkerFaultError
 from eant2.protocol import ALGORITHMS, METRIC_NAMES
 from eant2.tasks.visual_servoing import load_task
 
@@ -151,6 +152,7 @@ def test_processes_executor_gives_identical_results(
     assert history == reference[1] and summary(final) == summary(reference[2])
 
 
+@pytest.mark.slow  # starting a local Ray takes ~10 s
 def test_ray_executor_gives_identical_results(
     task: Any, reference: tuple[EANT2State, list[dict[str, float]], EANT2State]
 ) -> None:
@@ -179,7 +181,7 @@ def test_resume_from_a_checkpoint_continues_exactly(
 
 
 def test_worker_killed_mid_job_does_not_change_the_result(task: Any) -> None:
-    params = {"cma_max_iterations": 150, "population_size": 2}
+    params = {"cma_max_iterations": 80, "population_size": 2}
     _, undisturbed, undisturbed_final = run(task, seed=3, generations=1, **params)
     with EANT2(EANT2Params(**{**SMALL, **params, "executor": "processes"})) as algo:
         state = algo.init(task, np.random.default_rng(3))
@@ -188,7 +190,7 @@ def test_worker_killed_mid_job_does_not_change_the_result(task: Any) -> None:
         out: list[Any] = []
         runner = threading.Thread(target=lambda: out.append(algo.step(state)))
         runner.start()
-        time.sleep(0.3)  # generation 1's four CMA-ES runs are under way
+        time.sleep(0.15)  # generation 1's four CMA-ES runs (about 0.2 s each) are under way
         os.kill(executor.worker_pids()[0], signal.SIGKILL)
         runner.join(timeout=120)
         assert not runner.is_alive()
@@ -203,3 +205,48 @@ def test_state_is_a_frozen_dataclass(
 ) -> None:
     with pytest.raises(dataclasses.FrozenInstanceError):
         reference[2].generation = 0  # type: ignore[misc]
+
+
+@dataclasses.dataclass(frozen=True)
+class _KillerTask:
+    """The benchmark, except that evaluating it anywhere but in ``parent`` kills the process."""
+
+    task: Any
+    parent: int
+    n_inputs: int = 10
+    n_outputs: int = 3
+
+    @property
+    def inputs(self) -> Any:
+        return self.task.inputs
+
+    @property
+    def test_inputs(self) -> Any:
+        return self.task.test_inputs
+
+    def fitness(self, moves: Any) -> Any:
+        if os.getpid() != self.parent:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return self.task.fitness(moves)
+
+    def test_fitness(self, moves: Any) -> Any:
+        return self.task.test_fitness(moves)
+
+
+@pytest.mark.slow  # two pool restarts, each importing numpy/pycma in fresh workers
+def test_a_job_whose_worker_keeps_dying_fails_the_run_naming_structure_and_seed(
+    task: Any,
+) -> None:
+    params = EANT2Params(**SMALL, executor="processes", n_workers=2, max_job_retries=1)
+    started = time.monotonic()
+    with EANT2(params) as algo, pytest.raises(WorkerFaultError) as info:
+        algo.init(_KillerTask(task, os.getpid()), np.random.default_rng(0))
+    message = str(info.value)
+    assert "\n" not in message and "max_retries=1" in message
+    # both runs of the initial network die; whichever exceeds the limit first is named
+    assert re.search(
+        r"CMA-ES job \(generation 0, child 0, run (\d)\) on structure [0-9a-f]{10} \(33 genes, "
+        r"0 hidden neurons\) with seed SeedSequence\(entropy=\[.*\], spawn_key=\(0, 1, \1\)\)",
+        message,
+    ), message
+    assert time.monotonic() - started < 60  # bounded retries, no hang
