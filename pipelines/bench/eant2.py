@@ -46,15 +46,18 @@ from eant2.network import compile
 from eant2.selection import Individual
 from eant2.tasks.visual_servoing import load_task
 
-#: grow structures only (no connection removal) so a target size is reached quickly
+#: grow structures only (no connection removal) so a target size is reached quickly; the last
+#: genes one at a time (a connection or a bias), so the size is exact
 _GROW = MutationParams(remove_connection=0.0)
+_GROW_ONE = MutationParams(add_subnetwork=0.0, remove_connection=0.0)
 
 
 def grown(size: int, rng: np.random.Generator) -> Genome:
-    """A genome of at least ``size`` genes, mutated from the minimal network."""
+    """A genome of ``size`` genes (usually exactly; at least), mutated from the minimal one."""
     genome = minimal(10, 3)
     while len(genome) < size:
-        genome = mutate(genome, rng, _GROW)
+        near = size - len(genome) <= 12 and bool(genome.hidden_neurons())
+        genome = mutate(genome, rng, _GROW_ONE if near else _GROW)
     return genome
 
 
