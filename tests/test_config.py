@@ -201,3 +201,8 @@ def test_generations_differ_per_algorithm_within_one_experiment(
         assert _compose(["algorithm=neat", "experiment=quick"]).algorithm.pop_size == 30
         overridden = _compose(["algorithm=neat", "experiment=paper", "algorithm.generations=7"])
         assert overridden.algorithm.generations == 7  # the command line wins
+
+
+def test_tracking_server_defaults_to_loopback(registry: Registry) -> None:
+    cfg = _compose([*_toy(registry), "tracking=server"])
+    assert cfg.tracking.uri == "http://127.0.0.1:5000"

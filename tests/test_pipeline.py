@@ -186,6 +186,11 @@ def test_joblib_sweep_into_a_fresh_sqlite_store(tmp_path: Path) -> None:
     assert {(c.data.tags["algorithm"], c.data.tags["seed"]) for c in children} == {
         (a, s) for a in algorithms for s in ("0", "1")
     }
+    registry = load_all()
     for child in children:
         assert child.info.status == "FINISHED"
         _assert_complete(client, child, int(child.data.params["algorithm.generations"]))
+        artifacts = {a.path for a in client.list_artifacts(child.info.run_id)}
+        assert "config.yaml" in artifacts
+        if hasattr(registry[child.data.tags["algorithm"]].factory, "controller_artifact"):
+            assert client.list_artifacts(child.info.run_id, "best")  # e.g. best/neat_genome.json

@@ -235,3 +235,30 @@ def test_a_sweep_against_a_real_mlflow_server(mlflow_server: str, tmp_path: Path
         assert sorted(m.step for m in history) == [0, 1, 2, 3]
         paths = {a.path for a in client.list_artifacts(child.info.run_id, "best")}
         assert paths == {"best/toy.json"}
+
+
+@pytest.mark.slow
+def test_eight_parallel_jobs_on_one_sqlite_store_lose_nothing(tmp_path: Path) -> None:
+    """8 workers write every generation (no batching across generations) into one store."""
+    generations = 200
+    env = os.environ.copy()
+    env.pop("HYDRA_FULL_ERROR", None)
+    argv = [
+        *(sys.executable, "-m", "pipelines.run", "-m", "experiment=smoke", "algorithm=no_move"),
+        *("seed=range(8)", f"algorithm.generations={generations}", "tracking.writer=inline"),
+        *("save_seconds=0", "progress_seconds=30", "hydra/launcher=joblib"),
+        "hydra.launcher.n_jobs=8",
+    ]
+    result = subprocess.run(
+        argv, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=1200
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    client = MlflowClient(f"sqlite:///{tmp_path / 'mlflow.db'}")
+    ids = [e.experiment_id for e in client.search_experiments()]
+    children = [r for r in client.search_runs(ids) if "mlflow.parentRunId" in r.data.tags]
+    assert len(children) == 8
+    for child in children:
+        assert child.info.status == "FINISHED"
+        for key in ("best_fitness", "evaluations", "wall_time_s"):
+            steps = sorted(m.step for m in client.get_metric_history(child.info.run_id, key))
+            assert steps == list(range(generations)), (child.data.tags["seed"], key)
