@@ -165,8 +165,9 @@ def loop(
     logger = MetricLogger(client, run_id, retry, background=job.background_writer)
     if resume:
         logger.skip = logged_steps(client, run_id, retry)
+    state, generation, wall = start_state(job, algorithm, task, logger)  # verified first
+    if resume:
         retry(lambda: client.update_run(run_id, status="RUNNING"), "reopening the run")
-    state, generation, wall = start_state(job, algorithm, task, logger)
     guard = SignalGuard()
 
     def save(next_generation: int) -> None:

@@ -194,3 +194,21 @@ def test_joblib_sweep_into_a_fresh_sqlite_store(tmp_path: Path) -> None:
         assert "config.yaml" in artifacts
         if hasattr(registry[child.data.tags["algorithm"]].factory, "controller_artifact"):
             assert client.list_artifacts(child.info.run_id, "best")  # e.g. best/neat_genome.json
+
+
+@pytest.mark.slow
+def test_resume_from_a_corrupt_checkpoint_refuses_and_changes_nothing(tmp_path: Path) -> None:
+    run_dir = tmp_path / "out"
+    common = ["algorithm.generations=3", f"hydra.run.dir={run_dir}"]
+    assert run_cli(tmp_path, *common).returncode == 0
+    checkpoint = run_dir / "checkpoint.ckpt"
+    checkpoint.write_bytes(checkpoint.read_bytes()[:-10])  # truncated
+    before = checkpoint.read_bytes()
+    result = run_cli(tmp_path, *common, "algorithm.generations=5", "resume=true")
+    assert result.returncode == 2
+    line = result.stderr.strip().splitlines()[-1]
+    assert line.startswith(f"error: checkpoint {checkpoint}: truncated"), result.stderr
+    assert checkpoint.read_bytes() == before
+    (run,) = _runs(_client(tmp_path))
+    assert run.info.status == "FINISHED"  # not reopened
+    _assert_complete(_client(tmp_path), run, 3)
