@@ -2,13 +2,13 @@
 # Example: python -m pipelines.report tracking.experiment_name=quick select.algorithms=[eant2,neat]
 defaults:
   - report_schema
+  - tracking: local                    # the pipeline's group: uri, experiment_name, ...
+  - _self_
   - override hydra/job_logging: none   # no report.log: the report writes only its three files
   - override hydra/hydra_logging: none
-  - _self_
 
-# Which MLflow store and experiment to read (the same fields as conf/tracking/).
+# The MLflow experiment to report on (tracking=server for an `mlflow server`).
 tracking:
-  uri: sqlite:///mlflow.db
   experiment_name: quick
 
 select:

@@ -22,7 +22,6 @@ import datetime as dt
 import json
 import os
 import re
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -40,6 +39,7 @@ from omegaconf import DictConfig
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
 
 from pipelines import report_summary as summary
+from pipelines.config import TrackingConfig
 from pipelines.report_data import (
     ExperimentData,
     ReportError,
@@ -57,6 +57,7 @@ from pipelines.report_figures import (
 )
 from pipelines.report_network import message_figure, network_figure, parse_genome
 from pipelines.report_pages import Meta, summary_figure, title_figure
+from pipelines.tracking import git_commit
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 GENOME_ARTIFACT = "best/genome.json"
@@ -79,7 +80,7 @@ class PlotConfig:
 class ReportConfig:
     """Schema of conf/report.yaml (types checked by Hydra at composition)."""
 
-    tracking: Any = None
+    tracking: TrackingConfig = dataclasses.field(default_factory=TrackingConfig)
     select: SelectConfig = dataclasses.field(default_factory=SelectConfig)
     output_dir: str = "reports"
     log_to_mlflow: bool = True
@@ -141,7 +142,10 @@ def assemble(client: MlflowClient, data: ExperimentData, plot: PlotSettings) -> 
     comparison = summary.paper_comparison(per_run, data.history)
     references = summary.reference_levels(per_algorithm, per_run)
     curves = Curves.build(per_run, data.history, references)
-    notes = []
+    notes = [
+        f"{summary.label(a)}: no run has logged a metric yet (on the title page only)."
+        for a in summary.silent_algorithms(per_run)
+    ]
     pages = []
     with style():
         fig3 = figure3(curves, plot)
@@ -165,11 +169,11 @@ def assemble(client: MlflowClient, data: ExperimentData, plot: PlotSettings) -> 
             data.tracking_uri,
             data.selection,
             dt.datetime.now().astimezone(),
-            _code_commit(),
+            git_commit(CONF_DIR.parent),
             data.parent_run_ids,
         )
         titles = [p.title for p in pages]
-        cover = title_figure(meta, per_run, references, titles, notes)
+        cover = title_figure(meta, per_run, references, titles, notes, plot)
     pages.insert(0, Page("title", cover))
     return Contents(meta, per_run, per_algorithm, comparison, tuple(references), tuple(pages))
 
@@ -196,31 +200,6 @@ def _network_page(client: MlflowClient, per_run: Any) -> Page | None:
                 figure = message_figure(caption, f"{GENOME_ARTIFACT} is unreadable: {error}")
             return Page("the best network's structure", figure)
     return None
-
-
-def _code_commit() -> str:
-    """HEAD of the repository the report code runs from, ``+local changes`` if dirty."""
-    here = Path(__file__).resolve().parent
-    try:
-        head = subprocess.run(
-            ["git", "rev-parse", "--short=12", "HEAD"],
-            cwd=here,
-            capture_output=True,
-            text=True,
-            timeout=10,
-            check=True,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=here,
-            capture_output=True,
-            text=True,
-            timeout=10,
-            check=True,
-        ).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return "unknown (not a git checkout)"
-    return head + (" +local changes" if dirty else "")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -310,7 +289,8 @@ def build_report(settings: Settings) -> tuple[Contents, Outputs]:
     write(contents, outputs)
     counts = contents.per_run["algorithm"].value_counts()
     runs = ", ".join(f"{summary.label(a)} {counts[a]}" for a in summary.order(counts.index))
-    print(f"report: {len(contents.per_run)} runs ({runs}) of {settings.selection.experiment_name}")
+    n = len(contents.per_run)
+    print(f"report: {n} run{'s' * (n != 1)} ({runs}) of {settings.selection.experiment_name}")
     print(
         f"report: wrote {outputs.pdf} ({len(contents.pages)} pages), {outputs.csv}, {outputs.json}"
     )

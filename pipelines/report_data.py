@@ -11,11 +11,12 @@ carry ``mlflow.parentRunId``) with one metric value per generation (``step`` = g
   "after 5 generations" is ``generation == 5``).
 
 Loading is the slow part: a NEAT run logs up to 100,000 steps per metric. The public
-``MlflowClient.get_metric_history`` builds one Python ``Metric`` object per value (measured
-20.7 s for one run of 7 x 100,000 values on this machine); for a SQL store (sqlite, postgresql,
-mysql, mssql) we read the same rows with one column-only query per batch of runs through MLflow's
-own table model ``SqlMetric`` (1.7 s for the same run). Other stores (an ``mlflow server`` over
-http, a file store) go through the public API. Both paths give identical frames (tested).
+``MlflowClient.get_metric_history`` builds one Python ``Metric`` object per value; for a SQL
+store (sqlite, postgresql, mysql, mssql) we read the same rows with one plain-column query per
+run on the table of MLflow's own model ``SqlMetric``. Measured side by side on one run of
+7 x 100,000 values, tidy frame included: 21.7 s CPU through the API, 3.7 s this way (most of it
+the driver's and SQLAlchemy's row fetching). Other stores (an ``mlflow server`` over http, a file
+store) go through the public API. Both paths give identical frames (tested).
 """
 
 from __future__ import annotations
@@ -24,11 +25,11 @@ import dataclasses
 import logging
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 from urllib.parse import urlparse
 
 import numpy as np
 import pandas as pd
+import requests
 import sqlalchemy as sa
 from mlflow import MlflowClient
 from mlflow.entities import Run, ViewType
@@ -44,7 +45,6 @@ HISTORY_METRICS: tuple[str, ...] = (*METRIC_NAMES, "wall_time_s")
 RUN_STATUSES: tuple[str, ...] = ("RUNNING", "SCHEDULED", "FINISHED", "FAILED", "KILLED")
 PARENT_TAG = "mlflow.parentRunId"
 _RUN_TAGS: tuple[str, ...] = ("algorithm", "seed", "experiment", "git_commit", "hydra_job")
-_IN_CHUNK = 200  # run ids per SQL IN (...) clause; far below every backend's parameter limit
 
 
 class ReportError(Exception):
@@ -98,15 +98,33 @@ def open_client(uri: str) -> MlflowClient:
                 f"tracking.uri={uri!r}: no MLflow store at {database!r} (file not found); "
                 "run the pipeline first or point tracking.uri at an existing store"
             )
+    if urlparse(uri).scheme in ("http", "https"):
+        _check_server(uri)
     # MLflow's SQL store checks its schema through alembic, which logs INFO lines to stderr.
     logging.getLogger("alembic").setLevel(logging.WARNING)
     return MlflowClient(tracking_uri=uri)
 
 
+def _check_server(uri: str) -> None:
+    """One quick request, so an absent server is one line now, not MLflow's minutes of retries.
+
+    Any HTTP answer (even 401 from an authenticating proxy) counts as reachable."""
+    try:
+        requests.get(f"{uri.rstrip('/')}/health", timeout=10)
+    except requests.RequestException as error:
+        raise ReportError(
+            f"tracking.uri={uri!r}: no MLflow server answers ({type(error).__name__})"
+        ) from None
+
+
 def load_experiment(client: MlflowClient, selection: Selection) -> ExperimentData:
     """Select the runs of ``selection`` and load their params and full metric histories."""
-    experiment = client.get_experiment_by_name(selection.experiment_name)
     uri = client.tracking_uri
+    try:
+        experiment = client.get_experiment_by_name(selection.experiment_name)
+    except MlflowException as error:
+        first = (str(error).strip().splitlines() or ["MlflowException"])[0]
+        raise ReportError(f"tracking.uri={uri!r}: {first}") from None
     if experiment is None:
         names = sorted(e.name for e in client.search_experiments())
         raise ReportError(
@@ -136,6 +154,8 @@ def load_experiment(client: MlflowClient, selection: Selection) -> ExperimentDat
         raise ReportError(f"{described}: no runs match (algorithms present: {', '.join(present)})")
     runs = runs.sort_values(["algorithm", "seed", "start_time"], ignore_index=True)
     history = load_history(client, list(runs["run_id"]))
+    if history.empty:
+        raise ReportError(f"{described}: {len(runs)} runs, but none has logged a metric yet")
     parents = sorted({p for p in runs["parent_run_id"] if isinstance(p, str) and p})
     if selection.parent_run_id is not None:
         parents = [selection.parent_run_id]
@@ -205,24 +225,21 @@ def load_history(
 
 
 def _long_sql(uri: str, run_ids: Sequence[str], keys: Sequence[str]) -> pd.DataFrame:
-    """All (run_id, key, step, value, timestamp) rows, read column-wise from the SQL store."""
+    """All (run_id, key, step, value, timestamp) rows, read from the SQL store's metrics table.
+
+    One query per run (the index ``(run_uuid, key, step)`` serves it), selecting plain columns
+    of the table rather than ORM entities: no per-value Python object, no repeated run id."""
+    table = SqlMetric.__table__
+    query = sa.select(
+        table.c.key, table.c.step, table.c.value, table.c.timestamp, table.c.is_nan
+    ).where(table.c.run_uuid == sa.bindparam("run"), table.c.key.in_(list(keys)))
     engine = sa.create_engine(uri)
     parts: list[pd.DataFrame] = []
     try:
         with engine.connect() as connection:
-            for start in range(0, len(run_ids), _IN_CHUNK):
-                query: Any = sa.select(  # SqlMetric's columns are untyped for mypy
-                    SqlMetric.run_uuid.label("run_id"),
-                    SqlMetric.key,
-                    SqlMetric.step,
-                    SqlMetric.value,
-                    SqlMetric.timestamp,
-                    SqlMetric.is_nan,
-                ).where(
-                    SqlMetric.run_uuid.in_(list(run_ids[start : start + _IN_CHUNK])),
-                    SqlMetric.key.in_(list(keys)),
-                )
-                parts.append(pd.read_sql(query, connection))
+            for run_id in run_ids:
+                part = pd.read_sql(query, connection, params={"run": run_id})
+                parts.append(part.assign(run_id=run_id))
     finally:
         engine.dispose()
     long = pd.concat(parts, ignore_index=True) if parts else _empty_long()

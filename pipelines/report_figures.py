@@ -219,7 +219,7 @@ def _title(per_run: pd.DataFrame, algorithm: str) -> str:
     mine = per_run[per_run["algorithm"] == algorithm]
     unfinished = int((~mine["finished"]).sum())
     extra = f", {unfinished} did not finish" if unfinished else ""
-    return f"{label(algorithm)}: {len(mine)} runs{extra}"
+    return f"{label(algorithm)}: {len(mine)} run{'s' * (len(mine) != 1)}{extra}"
 
 
 def figure3(curves: Curves, settings: PlotSettings) -> Figure | None:
@@ -330,7 +330,11 @@ def generalisation_figure(curves: Curves, settings: PlotSettings) -> Figure:
         method=[label(a) for a in curves.per_run["algorithm"]],
         run=np.where(curves.per_run["finished"], "finished", "did not finish"),
     ).dropna(subset=["final_best_fitness", "final_test_fitness"])
-    palette = {label(a): c for a, c in curves.colors.items()}
+    ax.set(xlabel="final training fitness", ylabel="final test fitness", title="every run, final")
+    if final.empty:
+        ax.text(0.5, 0.5, "no run logged test_fitness", ha="center", transform=ax.transAxes)
+        fig.suptitle("Generalisation: training vs test fitness of the best individual")
+        return fig
     sns.scatterplot(
         data=final,
         x="final_best_fitness",
@@ -339,17 +343,16 @@ def generalisation_figure(curves: Curves, settings: PlotSettings) -> Figure:
         style="run",
         style_order=["finished", "did not finish"],
         markers={"finished": "o", "did not finish": "X"},
-        palette=palette,
+        palette={label(a): c for a, c in curves.colors.items()},
         hue_order=[label(a) for a in order(final["algorithm"])],
         s=45,
         ax=ax,
         edgecolor="black",
         linewidth=0.4,
     )
-    low = float(np.nanmin(final[["final_best_fitness", "final_test_fitness"]].to_numpy()))
-    high = float(np.nanmax(final[["final_best_fitness", "final_test_fitness"]].to_numpy()))
+    pairs = final[["final_best_fitness", "final_test_fitness"]].to_numpy()
+    low, high = float(pairs.min()), float(pairs.max())
     pad = 0.05 * max(high - low, 0.01)
     ax.plot([low - pad, high + pad], [low - pad, high + pad], color="0.5", lw=1, gid="diagonal")
-    ax.set(xlabel="final training fitness", ylabel="final test fitness", title="every run, final")
     fig.suptitle("Generalisation: training vs test fitness of the best individual")
     return fig

@@ -25,6 +25,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import FancyArrowPatch
 
+from pipelines.report_figures import PAGE
+
 KINDS = ("neuron", "input", "bias", "forward", "recurrent")
 EDGE_STYLE: dict[str, dict[str, Any]] = {
     "input": {"color": "#4c72b0", "ls": "-", "rad": 0.0, "alpha": 0.4, "name": "input"},
@@ -243,8 +245,6 @@ def _nodes(
 
 def network_figure(structure: Structure, caption: str) -> Figure:
     """The network page: the drawing, titled with ``caption`` and the genome's make-up."""
-    from pipelines.report_figures import PAGE
-
     fig = Figure(figsize=PAGE, layout="constrained")
     ax = fig.subplots()
     counts = draw_network(ax, structure)
@@ -258,8 +258,6 @@ def network_figure(structure: Structure, caption: str) -> Figure:
 
 def message_figure(title: str, message: str) -> Figure:
     """A page that says why something could not be drawn (instead of an empty page)."""
-    from pipelines.report_figures import PAGE
-
     fig = Figure(figsize=PAGE, layout="constrained")
     fig.suptitle(title)
     fig.text(0.5, 0.5, message, ha="center", va="center", wrap=True)

@@ -18,22 +18,19 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from pipelines.report_data import Selection
-from pipelines.report_figures import PAGE
+from pipelines.report_figures import PAGE, PlotSettings
 from pipelines.report_summary import Reference, label, order
 
 MAX_LISTED = 14  # rows of the "did not finish" table; the CSV lists every run
-HOW_TO_READ = "\n".join(
-    textwrap.fill(item, 72, initial_indent="•  ", subsequent_indent="    ")
-    for item in (
-        "Fitness F = -RMS image error after the one move (plus badness b); 0 is perfect.",
-        "Generation n = after n generations (MLflow step n - 1), as the paper counts.",
-        "Thin line: one run (seed); dashed, ending in x: a run that did not finish. Such "
-        "runs are left out of every mean, sd and table value and listed on the summary page.",
-        "Thick line and band: mean ± 1 sd over the finished runs at each generation.",
-        "A method with more than 100 generations gets a log generation axis (NEAT, as in the "
-        "paper); one-step methods (Image Jacobian, no movement) are levels, not curves.",
-        "Stars: the values the paper reports (section 4.3), at the generation it names.",
-    )
+HOW_TO_READ = (
+    "Fitness F = -RMS image error after the one move (plus badness b); 0 is perfect.",
+    "Generation n = after n generations (MLflow step n - 1), as the paper counts.",
+    "Thin line: one run (seed); dashed, ending in x: a run that did not finish. Such "
+    "runs are left out of every mean, sd and table value and listed on the summary page.",
+    "Thick line and band: mean ± 1 sd over the finished runs at each generation.",
+    "A method with more than {log_above} generations gets a log generation axis (NEAT, as "
+    "in the paper); one-step methods (Image Jacobian, no movement) are levels, not curves.",
+    "Stars: the values the paper reports (section 4.3), at the generation it names.",
 )
 
 
@@ -48,6 +45,14 @@ class Meta:
     generated: dt.datetime
     code_commit: str
     parent_run_ids: tuple[str, ...]
+
+
+def short_commit(commit: str) -> str:
+    """A 40-hex commit as its first 12 digits, keeping a suffix such as ``-dirty``."""
+    head, dash, rest = commit.partition("-")
+    if len(head) == 40 and all(c in "0123456789abcdef" for c in head):
+        return head[:12] + dash + rest
+    return commit
 
 
 def number(value: float, digits: int = 3) -> str:
@@ -157,6 +162,7 @@ def title_figure(
     references: Sequence[Reference],
     pages: Sequence[str],
     notes: Sequence[str],
+    plot: PlotSettings,
 ) -> Figure:
     """Experiment, commits, date, the runs included, where the reference levels come from."""
     fig = Figure(figsize=PAGE, layout="constrained")
@@ -165,7 +171,7 @@ def title_figure(
     for ax in (top, read):
         ax.set_axis_off()
     commits = per_run["git_commit"].replace("", "(no tag)").value_counts()
-    commit_text = ", ".join(f"{str(c)[:12]} ({n} runs)" for c, n in commits.items())
+    commit_text = ", ".join(f"{short_commit(str(c))} ({n} runs)" for c, n in commits.items())
     selection = meta.selection
     filters = [f"parent run {selection.parent_run_id}"] if selection.parent_run_id else []
     filters += [f"algorithms {', '.join(selection.algorithms)}"] if selection.algorithms else []
@@ -176,7 +182,8 @@ def title_figure(
         f"Runs selected: {len(per_run)}" + (f" ({'; '.join(filters)})" if filters else " (all)"),
         f"Parent run(s): {', '.join(meta.parent_run_ids) or 'none'}",
         f"Runs made at commit(s): {commit_text}",
-        f"Report built {meta.generated:%Y-%m-%d %H:%M %Z} from code at commit {meta.code_commit}",
+        f"Report built {meta.generated:%Y-%m-%d %H:%M %Z} by code at commit "
+        f"{short_commit(meta.code_commit)}",
         "Reference levels: " + "; ".join(r.label for r in references),
         "Pages: " + "; ".join(f"{k + 2}. {p}" for k, p in enumerate(pages)),
         *notes,
@@ -203,7 +210,16 @@ def title_figure(
     )
     top.text(0, 0.72, text, fontsize=10.5, va="top", linespacing=1.7, transform=top.transAxes)
     read.set_title("How to read the plots", loc="left", fontweight="bold", fontsize=11)
-    read.text(0, 1, HOW_TO_READ, fontsize=9.5, va="top", linespacing=1.6, transform=read.transAxes)
+    how = "\n".join(
+        textwrap.fill(
+            item.format(log_above=plot.log_generations_above),
+            72,
+            initial_indent="•  ",
+            subsequent_indent="    ",
+        )
+        for item in HOW_TO_READ
+    )
+    read.text(0, 1, how, fontsize=9.5, va="top", linespacing=1.6, transform=read.transAxes)
     rows = []
     for algorithm in order(per_run["algorithm"]):
         mine = per_run[per_run["algorithm"] == algorithm]

@@ -141,9 +141,15 @@ def level_algorithms(per_run: pd.DataFrame) -> list[str]:
 
 
 def curve_algorithms(per_run: pd.DataFrame) -> list[str]:
-    """Algorithms drawn as curves over generations (every one that is not a level)."""
-    levels = set(level_algorithms(per_run))
-    return [a for a in order(per_run["algorithm"]) if a not in levels]
+    """Algorithms drawn as curves over generations: some run has at least two."""
+    many = per_run.groupby("algorithm")["generations"].max() >= 2
+    return order(many.index[many])
+
+
+def silent_algorithms(per_run: pd.DataFrame) -> list[str]:
+    """Algorithms none of whose runs logged a metric yet (neither curve nor level)."""
+    none = per_run.groupby("algorithm")["generations"].max() == 0
+    return order(none.index[none])
 
 
 def algorithm_summary(per_run: pd.DataFrame, history: pd.DataFrame) -> pd.DataFrame:

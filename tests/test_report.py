@@ -58,6 +58,8 @@ def store(tmp_path_factory: pytest.TempPathFactory) -> tuple[str, SyntheticExper
     metrics = [Metric("best_fitness", 1.0, 1, 0), Metric("best_fitness", 2.0, 2, 0)]  # resumed
     metrics += [Metric("best_fitness", float("nan"), 3, 1), Metric("evaluations", 5.0, 3, 1)]
     client.log_batch(odd.info.run_id, metrics=metrics)
+    silent = client.create_experiment("silent", (folder / "silent").as_uri())
+    client.create_run(silent, tags={"algorithm": "eant2", "seed": "0"})  # started, nothing logged
     return uri, logged
 
 
@@ -267,6 +269,12 @@ def test_user_errors_are_one_clear_line(
         load_experiment(client, Selection("nope"))
     with pytest.raises(ReportError, match="no runs"):
         load_experiment(client, Selection("empty"))
+    with pytest.raises(ReportError, match="no runs with an 'algorithm' tag"):
+        load_experiment(client, Selection("odd"))
+    with pytest.raises(ReportError, match="1 runs, but none has logged a metric yet"):
+        load_experiment(client, Selection("silent"))
+    with pytest.raises(ReportError, match=r"'http://127\.0\.0\.1:9': no MLflow server answers"):
+        open_client("http://127.0.0.1:9")
     with pytest.raises(ReportError, match=r"no runs match \(algorithms present: eant2"):
         load_experiment(client, Selection("quick", algorithms=("eant3",)))
     with pytest.raises(ReportError, match="parent_run_id='0123': no such run"):
