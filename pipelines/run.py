@@ -81,6 +81,11 @@ def run(cfg: DictConfig) -> str:
     if cfg.resume:
         run_id, run_dir = loop.find_run(client, run_dir, cfg.run_id, retry)
     else:
+        if (existing := loop.read_run_id(run_dir)) is not None:
+            raise ConfigError(
+                f"{run_dir} already holds MLflow run {existing}: pass resume=true to continue "
+                "it, or choose another hydra.run.dir"
+            )
         parent = tracking.parent_run_id(Path(hydra_cfg.sweep.dir)) if multirun else None
         tags = job_tags(cfg, hydra_cfg, run_dir, tracking.git_commit(CONF_DIR.parent))
         run_id = tracking.create_run(client, experiment_id, tags, parent, as_dict(cfg), retry)

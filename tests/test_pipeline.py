@@ -197,10 +197,12 @@ def test_joblib_sweep_into_a_fresh_sqlite_store(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_resume_from_a_corrupt_checkpoint_refuses_and_changes_nothing(tmp_path: Path) -> None:
+def test_used_directory_or_corrupt_checkpoint_is_refused_unchanged(tmp_path: Path) -> None:
     run_dir = tmp_path / "out"
     common = ["algorithm.generations=3", f"hydra.run.dir={run_dir}"]
     assert run_cli(tmp_path, *common).returncode == 0
+    again = run_cli(tmp_path, *common)  # no resume: refuses to overwrite the run's directory
+    assert again.returncode == 2 and "already holds MLflow run" in again.stderr
     checkpoint = run_dir / "checkpoint.ckpt"
     checkpoint.write_bytes(checkpoint.read_bytes()[:-10])  # truncated
     before = checkpoint.read_bytes()
