@@ -93,7 +93,8 @@ def test_registry_builds_both_and_one_step_is_the_whole_method(task: VisualServo
         assert float(task.test_fitness(controller(task.test_inputs))) == metrics["test_fitness"]
         results[(name, values.get("damping", 1.0))] = metrics
     no_move, undamped, damped = results.values()
-    assert no_move["best_fitness"] == pytest.approx(float(task.fitness(np.zeros((N, 3)))))
+    assert no_move["best_fitness"] == pytest.approx(-0.85, abs=0.01)  # the paper's anchors
+    assert undamped["best_fitness"] == pytest.approx(-0.61, abs=0.02)
     assert undamped["best_fitness"] > no_move["best_fitness"]
     assert undamped["test_fitness"] > no_move["test_fitness"]
     assert damped["best_fitness"] > undamped["best_fitness"]

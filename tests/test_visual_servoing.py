@@ -130,6 +130,43 @@ def test_load_errors_name_the_file_and_the_problem(tmp_path: Path) -> None:
         load_task(incomplete)
 
 
+@pytest.mark.parametrize(
+    ("name", "index", "value", "message"),
+    [
+        ("teach_poses", (3, 0, 0), -1.0, "share one orthonormal rotation"),
+        ("markers", (2, 2), 1.0, "plane parallel to the sensor"),
+        ("pairing", (0,), 29, r"integers in \[0, 29\)"),
+        ("start_poses", (5, 2, 3), 10.0, "beyond contact_distance"),
+        ("sensor", (0,), np.nan, "non-finite"),
+    ],
+)
+def test_unchecked_files_are_still_validated(
+    tmp_path: Path, name: str, index: tuple[int, ...], value: float, message: str
+) -> None:
+    arrays = generate.generate()
+    arrays[name] = arrays[name].copy()
+    arrays[name][index] = value
+    path = tmp_path / "custom.npz"
+    np.savez(path, **arrays)
+    with pytest.raises(ValueError, match=rf"custom\.npz: .*{message}"):
+        load_task(path, expected_sha256=None)
+
+
+def test_task_arrays_are_read_only(task: VisualServoing) -> None:
+    for array in (task.inputs, task.test_inputs, task.depths, task.start_poses, task.train.travel):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 0.0
+
+
+def test_generator_ranges_are_validated() -> None:
+    with pytest.raises(ValueError, match=r"Ranges\.teach_depth must be 0 < lo <= hi"):
+        generate.Ranges(teach_depth=(300.0, 200.0))
+    with pytest.raises(ValueError, match=r"Ranges\.contact_distance must be in"):
+        generate.Ranges(contact_distance=500.0)
+    with pytest.raises(ValueError, match="leave no start depth"):
+        generate.generate(generate.Ranges(start_depth=(700.0, 800.0)))
+
+
 # --- fitness semantics -------------------------------------------------------------------------
 
 
@@ -261,3 +298,61 @@ def test_summary_figures_are_consistent(task: VisualServoing) -> None:
     figures = summarize(task)
     assert figures.train.no_move == pytest.approx(float(task.fitness(np.zeros((N, 3)))))
     assert figures.train.exact_move == pytest.approx(0.0, abs=1e-9)
+
+
+# --- the paper's anchors (issue 2, "Must show") -----------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def jacobian_moves(task: VisualServoing) -> dict[bool, np.ndarray]:
+    moves = {}
+    for test, s in ((False, task.train), (True, task.test)):
+        gain = geometry.jacobian_gain(s.features, s.depths, task.focal_length)
+        moves[test] = geometry.jacobian_moves(gain, s.inputs[:, :8])
+    return moves
+
+
+def test_no_movement_scores_minus_0_85(task: VisualServoing) -> None:
+    train = float(task.fitness(np.zeros((N, 3))))
+    test = float(task.test_fitness(np.zeros((N, 3))))
+    assert train == pytest.approx(-0.85, abs=0.01)
+    assert test == pytest.approx(train, abs=0.02)
+
+
+def test_undamped_jacobian_scores_minus_0_61(
+    task: VisualServoing, jacobian_moves: dict[bool, np.ndarray]
+) -> None:
+    assert float(task.fitness(jacobian_moves[False])) == pytest.approx(-0.61, abs=0.02)
+    assert float(task.test_fitness(jacobian_moves[True])) > float(
+        task.test_fitness(np.zeros((N, 3)))
+    )
+
+
+def test_damped_jacobian_beats_undamped_and_badness_is_active_not_dominant(
+    task: VisualServoing, jacobian_moves: dict[bool, np.ndarray]
+) -> None:
+    for test, moves in jacobian_moves.items():
+        undamped = task.evaluate(moves, test)
+        assert task.evaluate(0.5 * moves, test).fitness > undamped.fitness
+        active = np.mean(undamped.badness > 0.0)
+        assert 0.05 < active < 0.5
+        assert np.mean(undamped.badness) < 0.5 * np.mean(undamped.image_error)
+        assert np.quantile(undamped.badness, 0.95) <= 1.0  # "usually <= 1"
+
+
+def test_exact_move_scores_zero(task: VisualServoing) -> None:
+    assert abs(float(task.fitness(task.exact_moves()))) <= 1e-9
+    assert abs(float(task.test_fitness(task.exact_moves(test=True)))) <= 1e-9
+    assert np.all(task.evaluate(task.exact_moves()).badness == 0.0)
+
+
+@pytest.mark.parametrize("test", [False, True])
+def test_inputs_span_four_dimensions_shaped_like_the_papers(
+    task: VisualServoing, test: bool
+) -> None:
+    inputs = task.test_inputs if test else task.inputs
+    eigenvalues = np.linalg.eigvalsh(np.cov(inputs, rowvar=False))[::-1]
+    assert np.all(eigenvalues[:4] > 1e-9) and np.all(np.abs(eigenvalues[4:]) < 1e-12)
+    paper = np.array([1.70, 0.71, 0.13, 0.04])
+    np.testing.assert_allclose(eigenvalues[:4] / eigenvalues[0], paper / paper[0], rtol=0.15)
+    np.testing.assert_allclose(eigenvalues[:4], paper, rtol=0.25)

@@ -3,27 +3,35 @@
 The paper (Sec. 3) states 29 teach poses, 1023 start poses each paired with a teach pose, a sensor
 of 8/3 mm x 2 mm and three reference values measured on its data: not moving scores F = -0.85, one
 undamped Image-Jacobian step F = -0.61, and the 10 inputs span a 4-dimensional subspace
-(covariance eigenvalues about 1.70, 0.71, 0.13, 0.04). Everything else - focal length, marker
-geometry, pose ranges, contact distance - is not published; ``Ranges`` holds the values we
-calibrated so that our data reproduces those three anchors (numbers and reasons in
-``eant2/tasks/data/CONVENTIONS.md``).
+(covariance eigenvalues about 1.70, 0.71, 0.13, 0.04). Focal length, marker geometry, pose ranges
+and contact distance are not published; ``Ranges`` holds the values we calibrated so that our
+data reproduces the three anchors (full reasoning: ``eant2/tasks/data/CONVENTIONS.md``).
 
-World: the object lies in the plane z = 0 of its frame, markers at the corners of a rectangle; the
-camera looks straight down at it (``R = diag(1, -1, -1)`` for every pose, so the object plane is
-parallel to the sensor and every pose differs only in camera position). Depth = camera height.
+World: the object lies in the plane z = 0 of its frame, markers at the corners of a 43 x 38.4 mm
+rectangle; the camera (f = 6 mm) looks straight down at it (``R = diag(1, -1, -1)`` for every
+pose, so the object plane is parallel to the sensor and poses differ only in camera position).
+Depth = camera height above the object; the camera touches the object at depth 50 mm.
 
-Sampling (one ``SeedSequence`` spawns the teach, training and test generators):
+Sampling (one ``SeedSequence(seed)`` spawns the teach, training and test generators; every set
+is stratified, a Latin hypercube per teach pose, see ``_stratified``):
 
-- teach pose: depth ``Z*`` uniform in ``teach_depth``; lateral position uniform over all positions
-  at that depth where every marker is at least ``teach_margin`` mm inside the sensor;
-- start pose i: paired with teach pose ``pairing[i]`` (every teach pose used 35 or 36 times, in a
-  random order); depth ``Z = r Z*`` with ``r`` log-uniform in ``depth_ratio``; lateral position
-  uniform over the positions where every marker is at least ``start_margin`` mm inside the sensor.
+- teach pose: depth ``Z*`` uniform in ``teach_depth`` = [185, 390] mm; lateral position uniform
+  over the positions at that depth where every marker is >= ``teach_margin`` = 0.1 mm inside the
+  sensor (a teach pose shows the whole object);
+- start pose i: paired with teach pose ``pairing[i]`` (each teach pose 35 or 36 times, random
+  order); depth uniform in ``start_depth`` = [220, 625] mm cut to ``depth_ratio`` = [0.5, 1.6]
+  times ``Z*`` (only ``220 <= Z <= 1.6 Z*`` binds); lateral position uniform over the positions
+  where every marker is >= ``start_margin`` = 0.025 mm inside the sensor.
 
-Why these choices: the undamped Image Jacobian of this geometry is exact in x/y but linearises
-``1/Z``; its residual image error is exactly ``(r - 1) / (2 - r)`` times the start image error
-(CONVENTIONS.md), so the depth-ratio range sets the Jacobian anchor, the lateral freedom sets the
-no-move anchor and the two leading eigenvalues, and the teach-depth spread the two small ones.
+Why (CONVENTIONS.md has the numbers): the undamped Image Jacobian of this geometry is exact in x/y
+but linearises 1/Z, leaving exactly ``(r - 1) / (2 - r)`` times the start image error, r = Z/Z*;
+it has a pole at r = 2 (the step would go through the object), so ``r <= 1.6`` and the share of
+start poses farther than their teach pose set the Jacobian anchor. The lateral freedom (sensor
+size minus the marker image and the margins) sets the no-move anchor and the two large
+eigenvalues, whose ratio is about the sensor's aspect after the margins. The two small
+eigenvalues are the spread of the image distances (~1/Z) and of the scale error (~1/Z* - 1/Z):
+teach and start depths drawn from their own ranges (not start = ratio x teach, which makes the
+two nearly collinear) give the paper's 0.13 : 0.04.
 """
 
 from __future__ import annotations
@@ -62,22 +70,29 @@ class Ranges:
     n_teach: int = 29
     n_tasks: int = 1023
     focal_length: float = 6.0
-    marker_half_size: tuple[float, float] = (20.3, 19.6)
-    teach_depth: tuple[float, float] = (196.0, 494.0)
-    depth_ratio: tuple[float, float] = (0.8, 1.637)
+    marker_half_size: tuple[float, float] = (21.5, 19.2)
+    teach_depth: tuple[float, float] = (185.0, 390.0)
+    start_depth: tuple[float, float] = (220.0, 625.0)
+    depth_ratio: tuple[float, float] = (0.5, 1.6)
     teach_margin: float = 0.1
-    start_margin: float = 0.117
+    start_margin: float = 0.025
     contact_distance: float = 50.0
 
     def __post_init__(self) -> None:
-        lo, hi = self.teach_depth
-        if not 0.0 < self.contact_distance < lo * self.depth_ratio[0] or lo > hi:
+        if not min(self.marker_half_size) > 0.0:
+            raise ValueError(f"Ranges.marker_half_size must be > 0, got {self.marker_half_size}")
+        for name in ("teach_depth", "start_depth", "depth_ratio"):
+            lo, hi = getattr(self, name)
+            if not 0.0 < lo <= hi < np.inf:
+                raise ValueError(f"Ranges.{name} must be 0 < lo <= hi < inf, got {(lo, hi)}")
+        if not 0.0 < self.contact_distance < min(self.teach_depth[0], self.start_depth[0]):
             raise ValueError(
-                f"Ranges: need 0 < contact_distance ({self.contact_distance}) < smallest start "
-                f"depth ({lo * self.depth_ratio[0]}) and teach_depth lo <= hi ({self.teach_depth})"
+                f"Ranges.contact_distance must be in (0, smallest teach/start depth), "
+                f"got {self.contact_distance}"
             )
-        if not 0.0 < self.depth_ratio[0] <= self.depth_ratio[1]:
-            raise ValueError(f"Ranges: depth_ratio must be 0 < lo <= hi, got {self.depth_ratio}")
+        for name in ("teach_margin", "start_margin"):
+            if not 0.0 <= getattr(self, name) < SENSOR_MM[1] / 2.0:
+                raise ValueError(f"Ranges.{name} must be in [0, 1) mm, got {getattr(self, name)}")
 
 
 def marker_layout(ranges: Ranges) -> FloatArray:
@@ -95,29 +110,60 @@ def poses_at(positions: FloatArray) -> FloatArray:
     return poses
 
 
-def _lateral(
-    rng: np.random.Generator,
+def _stratified(rng: np.random.Generator, groups: NDArray[np.int64], dims: int) -> FloatArray:
+    """Points in [0, 1)^dims (N, dims), a Latin hypercube within each group.
+
+    In every dimension the n_k members of group k fall one into each of the bins
+    ``[i / n_k, (i + 1) / n_k)``, in random order: a finite set covers its ranges evenly, so
+    the anchors do not hinge on a lucky draw, and train and test sets agree closely.
+    groups: (N,) group index of each point (all zeros: one Latin hypercube).
+    """
+    n = len(groups)
+    counts = np.bincount(groups)
+    first = np.repeat(np.cumsum(counts) - counts, counts)  # group start, in sorted order
+    unit = np.empty((n, dims))
+    for d in range(dims):
+        order = np.lexsort((rng.random(n), groups))  # by group, random within a group
+        rank = np.empty(n)
+        rank[order] = np.arange(n) - first
+        unit[:, d] = (rank + rng.random(n)) / counts[groups]
+    return unit
+
+
+def _positions(
+    unit: FloatArray,
     markers: FloatArray,
     depth: FloatArray,
     focal_length: float,
     margin: float,
 ) -> FloatArray:
-    """Camera (x, y) uniform over the positions where all markers are ``margin`` inside the sensor.
+    """Camera positions (N, 3) at depth (N,); unit (N, 2) in [0, 1) places the camera in x, y
+    uniformly over the positions where all markers are ``margin`` mm inside the sensor.
 
     With ``R = diag(1, -1, -1)`` a marker is seen at ``f (mx - x) / Z`` and ``f (y - my) / Z``.
-    depth: (N,) -> (N, 2).
     """
     half = (np.asarray(SENSOR_MM) / 2.0 - margin)[None, :] * depth[:, None] / focal_length
     lo = markers[:, :2].max(axis=0) - half
     hi = markers[:, :2].min(axis=0) + half
     if np.any(hi <= lo):
         raise ValueError("Ranges: the markers do not fit on the sensor at the sampled depths")
-    return lo + (hi - lo) * rng.random(lo.shape)
+    return np.column_stack([lo + (hi - lo) * unit, depth])
 
 
-def _log_uniform(rng: np.random.Generator, bounds: tuple[float, float], n: int) -> FloatArray:
-    lo, hi = np.log(bounds[0]), np.log(bounds[1])
-    return np.exp(lo + (hi - lo) * rng.random(n))
+def _between(bounds: tuple[float, float], unit: FloatArray) -> FloatArray:
+    return bounds[0] + (bounds[1] - bounds[0]) * unit
+
+
+def _start_depth_bounds(ranges: Ranges, teach_depth: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Start depth range ``start_depth`` cut to ``depth_ratio * Z*``, per teach depth (N,)."""
+    lo = np.maximum(ranges.start_depth[0], ranges.depth_ratio[0] * teach_depth)
+    hi = np.minimum(ranges.start_depth[1], ranges.depth_ratio[1] * teach_depth)
+    if np.any(hi <= lo):
+        raise ValueError(
+            f"Ranges: start_depth {ranges.start_depth} and depth_ratio {ranges.depth_ratio} leave "
+            f"no start depth for some teach depth in {ranges.teach_depth}"
+        )
+    return lo, hi
 
 
 def generate(ranges: Ranges | None = None) -> dict[str, NDArray[np.generic]]:
@@ -128,16 +174,18 @@ def generate(ranges: Ranges | None = None) -> dict[str, NDArray[np.generic]]:
     teach_seq, train_seq, test_seq = np.random.SeedSequence(ranges.seed).spawn(3)
 
     rng = np.random.default_rng(teach_seq)
-    teach_depth = ranges.teach_depth[0] + np.diff(ranges.teach_depth) * rng.random(ranges.n_teach)
-    teach_xy = _lateral(rng, markers, teach_depth, f, ranges.teach_margin)
-    teach_poses = poses_at(np.column_stack([teach_xy, teach_depth]))
+    unit = _stratified(rng, np.zeros(ranges.n_teach, dtype=np.int64), 3)
+    teach_depth = _between(ranges.teach_depth, unit[:, 0])
+    teach_poses = poses_at(_positions(unit[:, 1:], markers, teach_depth, f, ranges.teach_margin))
 
     def start_set(seq: np.random.SeedSequence) -> tuple[FloatArray, NDArray[np.int64]]:
         rng = np.random.default_rng(seq)
-        pairing = rng.permutation(np.arange(ranges.n_tasks) % ranges.n_teach)
-        depth = teach_depth[pairing] * _log_uniform(rng, ranges.depth_ratio, ranges.n_tasks)
-        xy = _lateral(rng, markers, depth, f, ranges.start_margin)
-        return poses_at(np.column_stack([xy, depth])), pairing.astype(np.int64)
+        pairing = rng.permutation(np.arange(ranges.n_tasks) % ranges.n_teach).astype(np.int64)
+        unit = _stratified(rng, pairing, 3)
+        lo, hi = _start_depth_bounds(ranges, teach_depth[pairing])
+        depth = lo + (hi - lo) * unit[:, 0]
+        positions = _positions(unit[:, 1:], markers, depth, f, ranges.start_margin)
+        return poses_at(positions), pairing
 
     start_poses, pairing = start_set(train_seq)
     test_start_poses, test_pairing = start_set(test_seq)

@@ -32,21 +32,17 @@ which needs no per-marker arrays and has no cancellation at the exact move.
 from __future__ import annotations
 
 import dataclasses
-import importlib.resources
-import zipfile
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from eant2.tasks import geometry
-from eant2.tasks.generate import ARRAY_NAMES, checksum
+from eant2.tasks.dataset import EXPECTED_SHA256, default_path, read_arrays
 
 FloatArray = NDArray[np.float64]
 
-#: Checksum (``generate.checksum``) of the frozen data set shipped with the package.
-EXPECTED_SHA256 = "a4d07593ea01344c6f9b109aaa35c94ff8f2f1725b02981e235256b2db665deb"
-DATA_FILE = "visual_servoing.npz"
+__all__ = ["EXPECTED_SHA256", "Outcome", "TaskSet", "VisualServoing", "default_path", "load_task"]
 
 VISIBILITY_SCALE = 1.0  # mm outside the sensor for a visibility badness of 1/4 per marker
 CONTACT_SCALE = 10.0  # mm of commanded penetration per unit of contact badness
@@ -146,9 +142,18 @@ class VisualServoing:
     n_inputs: int = 10
     n_outputs: int = 3
 
+    def __post_init__(self) -> None:
+        # Shared, precomputed arrays: read-only so no caller can change the benchmark in place.
+        for holder in (self, self.train, self.test):
+            for field in dataclasses.fields(holder):
+                value = getattr(holder, field.name)
+                if isinstance(value, np.ndarray):
+                    value.flags.writeable = False
+
     @classmethod
     def from_arrays(cls, arrays: dict[str, NDArray[np.generic]]) -> VisualServoing:
-        """Build the task from the arrays of ``generate.ARRAY_NAMES`` (no checksum check)."""
+        """Build the task from the arrays of ``generate.ARRAY_NAMES`` (not validated here:
+        ``dataset.read_arrays`` checks checksum and geometry)."""
         markers = np.asarray(arrays["markers"], dtype=np.float64)
         rotation = np.asarray(arrays["teach_poses"])[0, :3, :3]
         offsets = np.ascontiguousarray(((markers - markers.mean(axis=0)) @ rotation)[:, :2])
@@ -299,49 +304,17 @@ class VisualServoing:
         return Outcome(image_error=error, badness=badness)
 
 
-def default_path() -> Path:
-    """The frozen data set inside the installed package."""
-    return Path(str(importlib.resources.files("eant2.tasks") / "data" / DATA_FILE))
-
-
-def read_arrays(path: Path) -> dict[str, NDArray[np.generic]]:
-    """The named arrays of a data file; missing, unreadable or incomplete -> ValueError."""
-    if not path.is_file():
-        raise ValueError(f"visual-servoing data file {path} does not exist")
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {name: data[name] for name in data.files}
-    except (OSError, ValueError, zipfile.BadZipFile) as error:
-        raise ValueError(
-            f"visual-servoing data file {path} is not a readable npz: {error}"
-        ) from None
-    missing = [name for name in ARRAY_NAMES if name not in arrays]
-    if missing:
-        raise ValueError(
-            f"visual-servoing data file {path} lacks array(s) {', '.join(missing)}; "
-            f"expected {', '.join(ARRAY_NAMES)}"
-        )
-    return arrays
-
-
 def load_task(
     path: Path | str | None = None, expected_sha256: str | None = EXPECTED_SHA256
 ) -> VisualServoing:
     """Load the benchmark from the frozen npz (default: the package's copy), checksum verified.
 
-    ``expected_sha256=None`` skips the check (for a data set regenerated with other ranges).
-    A missing file, a file that is not the expected npz or a checksum mismatch -> ValueError.
+    ``expected_sha256=None`` skips the checksum (for a data set regenerated with other ranges;
+    its geometry is still validated). A missing file, a file that is not the expected npz, a
+    checksum mismatch or broken geometry -> ValueError with one line naming the file.
     """
     file = default_path() if path is None else Path(path)
-    arrays = read_arrays(file)
-    if expected_sha256 is not None:
-        actual = checksum(arrays)
-        if actual != expected_sha256:
-            raise ValueError(
-                f"visual-servoing data file {file} has checksum {actual}, "
-                f"expected {expected_sha256}"
-            )
-    return VisualServoing.from_arrays(arrays)
+    return VisualServoing.from_arrays(read_arrays(file, expected_sha256))
 
 
 def main(argv: list[str] | None = None) -> int:
