@@ -256,7 +256,7 @@ class VisualServoing:
         """
         dx, dy, dz = moves[..., 0], moves[..., 1], moves[..., 2]
         badness = dz - s.travel  # commanded penetration of the object (mm) where > 0
-        if np.any(badness > 0.0):
+        if badness.max() > 0.0:
             # The move stops at contact: scaled by t along its line, it ends at depth travel.
             t = s.travel / np.maximum(dz, s.travel)
             dx, dy, dz = t * dx, t * dy, np.minimum(dz, s.travel)
