@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
-import hashlib
 import json
 import os
 import time
@@ -35,7 +34,7 @@ from baselines.neat import NEAT, NEATParams, NEATState, genome_to_dict
 from baselines.neat_config import write_ini
 from eant2.checkpoint import load_checkpoint, save_checkpoint
 from eant2.protocol import Metrics
-from eant2.tasks.visual_servoing import default_path, load_task
+from eant2.tasks import visual_servoing
 
 #: Paper section 4.3: NEAT's best fitness "after around 25,000 generations" (better / worse
 #: runs), flat until 100,000; the best network has 17 genes (2 hidden), 1 gene added after 3,000.
@@ -54,7 +53,9 @@ def _summary(
         "seed": seed,
         "generations_done": state.generation,
         "params": dataclasses.asdict(params),
-        "task_sha256": hashlib.sha256(default_path().read_bytes()).hexdigest(),
+        # load_task verified the data file against this checksum when the run started; the
+        # file on disk may have changed since.
+        "task_sha256": visual_servoing.EXPECTED_SHA256,
         "milestones": {str(g): milestones[g] for g in sorted(milestones)},
         "paper": PAPER,
         "best_genome": None if best is None else genome_to_dict(best, params),
@@ -94,7 +95,7 @@ def run_reference(
 ) -> dict[str, Any]:
     """Run NEAT (paper settings, ``pop_size``) for ``generations``; see the module docstring."""
     params = NEATParams(pop_size=pop_size)
-    algorithm, task = NEAT(params), load_task()
+    algorithm, task = NEAT(params), visual_servoing.load_task()
     out.parent.mkdir(parents=True, exist_ok=True)
     csv_path, json_path = out.with_suffix(".csv"), out.with_suffix(".json")
     write_ini(params, out.with_suffix(".ini"))
