@@ -37,7 +37,9 @@ class JacobianParams:
     damping: float = 1.0
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.damping) and self.damping > 0.0):
+        value = self.damping
+        number = isinstance(value, int | float) and not isinstance(value, bool)
+        if not (number and np.isfinite(value) and value > 0.0):
             raise ValueError(f"jacobian.damping must be finite and > 0, got {self.damping!r}")
 
 

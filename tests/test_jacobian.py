@@ -69,10 +69,10 @@ def test_controller_accepts_train_and_test_inputs_only(task: VisualServoing) -> 
         controller(task.inputs + 1e-12)
 
 
-@pytest.mark.parametrize("damping", [0.0, -1.0, float("nan"), float("inf")])
-def test_damping_is_validated(damping: float) -> None:
+@pytest.mark.parametrize("damping", [0.0, -1.0, float("nan"), float("inf"), "0.5", True])
+def test_damping_is_validated(damping: object) -> None:
     with pytest.raises(ValueError, match=r"jacobian\.damping must be finite and > 0"):
-        JacobianParams(damping=damping)
+        JacobianParams(damping=damping)  # type: ignore[arg-type]
 
 
 def test_registry_builds_both_and_one_step_is_the_whole_method(task: VisualServoing) -> None:

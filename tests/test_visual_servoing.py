@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import subprocess
 import sys
 import warnings
@@ -268,30 +269,23 @@ def test_fitness_is_continuous_at_contact(task: VisualServoing) -> None:
     assert np.all(task.evaluate(moves).badness > 0.0)  # every task now touches the object
 
 
-def test_cli_summary_and_json() -> None:
-    for flag in ("--summary", "--json"):
-        result = subprocess.run(
-            [sys.executable, "-m", "eant2.tasks.visual_servoing", flag],
-            capture_output=True,
-            text=True,
-            check=True,
-        )
-        assert "jacobian" in result.stdout.lower() and "no_move" in result.stdout.replace(
-            "no movement", "no_move"
-        )
-    bad = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "eant2.tasks.visual_servoing",
-            "--summary",
-            "--data",
-            "/no/such.npz",
-        ],
-        capture_output=True,
-        text=True,
-    )
-    assert bad.returncode == 2 and "/no/such.npz does not exist" in bad.stderr
+def test_cli_summary_and_json(task: VisualServoing) -> None:
+    def cli(*args: str) -> subprocess.CompletedProcess[str]:
+        command = [sys.executable, "-m", "eant2.tasks.visual_servoing", *args]
+        return subprocess.run(command, capture_output=True, text=True)
+
+    expected = summarize(task)
+    figures = json.loads(cli("--json").stdout)
+    assert figures["train"]["jacobian"] == pytest.approx(expected.train.jacobian)
+    assert figures["test"]["no_move"] == pytest.approx(expected.test.no_move)
+    assert figures["paper"]["eigenvalues"] == [1.70, 0.71, 0.13, 0.04]
+    assert len(figures["eigenvalues"]) == 10
+    text = cli("--summary").stdout
+    assert f"{expected.train.no_move:9.4f} {expected.test.no_move:9.4f}   -0.85" in text
+    assert f"{expected.train.jacobian:9.4f} {expected.test.jacobian:9.4f}   -0.61" in text
+    assert "b > 0 on" in text and "ours / largest" in text
+    bad = cli("--summary", "--data", "/no/such.npz")
+    assert bad.returncode == 2 and bad.stderr.strip().endswith("/no/such.npz does not exist")
 
 
 def test_summary_figures_are_consistent(task: VisualServoing) -> None:

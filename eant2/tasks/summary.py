@@ -11,9 +11,12 @@ import dataclasses
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from eant2.tasks import geometry
 from eant2.tasks.visual_servoing import VisualServoing
+
+FloatArray = NDArray[np.float64]
 
 PAPER_NO_MOVE = -0.85
 PAPER_JACOBIAN = -0.61
@@ -67,7 +70,7 @@ def _set_figures(task: VisualServoing, test: bool) -> SetFigures:
     )
 
 
-def input_eigenvalues(inputs: np.ndarray) -> tuple[float, ...]:
+def input_eigenvalues(inputs: FloatArray) -> tuple[float, ...]:
     """Eigenvalues of the covariance of inputs (N, 10), descending."""
     return tuple(float(e) for e in np.linalg.eigvalsh(np.cov(inputs, rowvar=False))[::-1])
 
