@@ -173,7 +173,7 @@ def _paper_marks(ax: Axes, algorithm: str, metric: str) -> None:
             f"{value.value:g}",
             (value.generation, value.value),
             textcoords="offset points",
-            xytext=(7, -3),
+            xytext=(6, 4),
             fontsize=8,
             zorder=6,
         )

@@ -66,9 +66,7 @@ def mean_sd(mean: float, sd: float, digits: int = 3) -> str:
 
 
 def count(value: float) -> str:
-    if not math.isfinite(value):
-        return "–"
-    return f"{value:.3g}" if abs(value) >= 1e6 else f"{value:,.0f}"
+    return f"{value:,.0f}" if math.isfinite(value) else "–"
 
 
 def duration(seconds: float) -> str:
@@ -85,12 +83,12 @@ def _table(ax: Axes, title: str, header: Sequence[str], rows: list[list[str]]) -
     if not rows:
         ax.text(0, 0.5, "none", transform=ax.transAxes)
         return
-    table = ax.table(cellText=rows, colLabels=list(header), loc="upper center", cellLoc="left")
+    table = ax.table(cellText=rows, colLabels=list(header), loc="upper left", cellLoc="left")
     table.auto_set_font_size(False)
-    table.set_fontsize(8.5)
+    table.set_fontsize(9.5)
     table.auto_set_column_width(list(range(len(header))))
     lines = max(cell.count("\n") + 1 for row in rows for cell in row)
-    table.scale(1.0, 1.25 * lines)
+    table.scale(1.0, 1.45 * lines)
     for (row, _), cell in table.get_celld().items():
         cell.set_edgecolor("0.8")
         if row == 0:
@@ -128,14 +126,16 @@ def summary_figure(
     _table(axes[0], "Final values per method: mean ± sd over finished runs", header, rows)
     rows = []
     for c in comparison.to_dict(orient="records"):
-        at = "final" if pd.isna(c["generation"]) else f"generation {c['generation']:,}"
         digits = 1 if c["metric"] == "best_size" else 3
-        reached = f"{c['n']} runs" if c["n"] else "not reached"
+        at = "final" if pd.isna(c["generation"]) else f"{c['generation']:,}"
+        ours_at = "final" if pd.isna(c["ours_generation"]) else f"{c['ours_generation']:,}"
+        if not pd.isna(c["generation"]) and c["ours_generation"] != c["generation"]:
+            ours_at += " (last reached)"
+        ours = number(c["ours"], digits)
         paper = f"{c['paper']:g}"
-        rows.append(
-            [label(c["algorithm"]), c["text"], at, paper, number(c["ours"], digits), reached]
-        )
-    header = ["method", "the paper reports", "at", "paper", "ours (mean)", "ours over"]
+        rows.append([label(c["algorithm"]), c["text"], paper, at, ours, ours_at, str(c["n"])])
+    header = ["method", "the paper reports", "paper", "at generation", "ours (mean)"]
+    header += ["at generation", "runs"]
     _table(axes[1], "Against the paper (section 4.3, Fig. 3)", header, rows)
     rows = [
         [
@@ -166,7 +166,9 @@ def title_figure(
 ) -> Figure:
     """Experiment, commits, date, the runs included, where the reference levels come from."""
     fig = Figure(figsize=PAGE, layout="constrained")
-    axes = fig.subplot_mosaic([["head", "head"], ["runs", "read"]], height_ratios=[1.2, 1])
+    axes = fig.subplot_mosaic(
+        [["head", "head"], ["runs", "read"]], height_ratios=[1.2, 1], width_ratios=[1.4, 1]
+    )
     top, bottom, read = axes["head"], axes["runs"], axes["read"]
     for ax in (top, read):
         ax.set_axis_off()

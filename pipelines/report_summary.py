@@ -120,11 +120,11 @@ def run_summary(runs: pd.DataFrame, history: pd.DataFrame) -> pd.DataFrame:
 
 
 def _flag(status: str, last: int, planned: float) -> str:
-    of = f" of {int(planned)}" if np.isfinite(planned) else ""
+    of = f" of {int(planned):,}" if np.isfinite(planned) else ""
     if status != "FINISHED":
-        return f"{status} after {last}{of} generations"
+        return f"{status} after {last:,}{of} generations"
     if np.isfinite(planned) and last < planned:
-        return f"stopped after {last}{of} generations"
+        return f"stopped after {last:,}{of} generations"
     return ""
 
 
@@ -179,16 +179,21 @@ def algorithm_summary(per_run: pd.DataFrame, history: pd.DataFrame) -> pd.DataFr
 
 def paper_comparison(per_run: pd.DataFrame, history: pd.DataFrame) -> pd.DataFrame:
     """One row per paper value of a selected algorithm, next to ours: the basis runs' mean at
-    the paper's generation (``n`` = runs that reached it), or their final mean if it names none."""
+    the paper's generation (``n`` = runs that reached it); if no run reached it, at the last
+    generation all of them reached (``ours_generation`` says which); the final mean if the
+    paper names no generation."""
     base = basis(per_run)
     rows = []
     for algorithm in order(per_run["algorithm"]):
         used = base[base["algorithm"] == algorithm]
         for paper in paper_values(algorithm):
-            if paper.generation is None:
+            generation = paper.generation
+            if generation is None:
                 ours = used[f"final_{paper.metric}"].dropna()
             else:
-                at = history[history["generation"] == paper.generation].set_index("run_id")
+                if len(used) and not (used["last_generation"] >= generation).any():
+                    generation = int(used["last_generation"].min())
+                at = history[history["generation"] == generation].set_index("run_id")
                 # in the runs' order (algorithm, seed), as every other mean: sums are exact
                 ours = at[paper.metric].reindex(used["run_id"]).dropna()
             rows.append(
@@ -199,11 +204,13 @@ def paper_comparison(per_run: pd.DataFrame, history: pd.DataFrame) -> pd.DataFra
                     "paper": paper.value,
                     "text": paper.text,
                     "ours": float(np.mean(ours.to_numpy())) if len(ours) else np.nan,
+                    "ours_generation": generation,
                     "n": len(ours),
                 }
             )
-    columns = ["algorithm", "metric", "generation", "paper", "text", "ours", "n"]
-    return pd.DataFrame(rows, columns=columns).astype({"generation": "Int64"})
+    columns = ["algorithm", "metric", "generation", "paper", "text", "ours", "ours_generation"]
+    frame = pd.DataFrame(rows, columns=[*columns, "n"])
+    return frame.astype({"generation": "Int64", "ours_generation": "Int64"})
 
 
 def reference_levels(per_algorithm: pd.DataFrame, per_run: pd.DataFrame) -> list[Reference]:

@@ -82,10 +82,9 @@ def log_synthetic_experiment(
     plan += [(b, s, 1) for b in ("jacobian", "no_move") for s in baseline_seeds]
     logged = []
     for job, (algorithm, seed, generations) in enumerate(plan):
-        status = "FINISHED"
+        status, planned = "FINISHED", generations
         if failed is not None and (algorithm, seed) == failed[:2]:
             generations, status = failed[2], "FAILED"
-        planned = eant2_generations if algorithm == "eant2" else generations
         rng = np.random.default_rng(np.random.SeedSequence([seed, len(algorithm), job]))
         genome = None
         if algorithm == "eant2":

@@ -97,6 +97,18 @@ def test_history_is_every_logged_value(
     assert data.parent_run_ids == (store[1].parent_run_id,)
 
 
+def test_selection_by_parent_algorithm_and_status(store: tuple[str, SyntheticExperiment]) -> None:
+    uri, logged = store
+    client = open_client(uri)
+    children = load_experiment(client, Selection("quick", parent_run_id=logged.parent_run_id))
+    assert set(children.runs["run_id"]) == {r.run_id for r in logged.runs}
+    failed = load_experiment(client, Selection("quick", statuses=("FAILED",)))
+    assert failed.runs[["algorithm", "seed"]].values.tolist() == [["eant2", 3]]
+    assert len(failed.history) == 7  # the partial history, no more
+    levels = load_experiment(client, Selection("quick", algorithms=("jacobian", "no_move")))
+    assert sorted(set(levels.runs["algorithm"])) == ["jacobian", "no_move"]
+
+
 def test_sql_fast_path_equals_the_public_api(store: tuple[str, SyntheticExperiment]) -> None:
     uri, logged = store
     client = open_client(uri)
@@ -116,7 +128,9 @@ def test_summary_matches_the_logged_values(
 ) -> None:
     contents, _ = built
     outputs = report.output_paths(tmp_path / "out", "quick")
-    report.write(contents, outputs)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # saving (fonts, glyphs, layout) is quiet too
+        report.write(contents, outputs)
     document = json.loads(outputs.json.read_text())
     table = pd.read_csv(outputs.csv)  # pandas 3 parses floats round-trip
     by_run = {row["run_id"]: row for row in document["runs"]}
@@ -142,7 +156,9 @@ def test_summary_matches_the_logged_values(
     at5 = [r.history["best_fitness"][4] for r in _logged(store, "eant2") if r.status == "FINISHED"]
     assert paper[("eant2", "best_fitness", 5)]["ours"] == np.mean(at5)
     assert paper[("eant2", "best_fitness", 5)]["paper"] == -0.27
-    assert paper[("neat", "best_fitness", 25000)]["n"] == 0  # not reached in 2,000 generations
+    neat = paper[("neat", "best_fitness", 25000)]  # not reached in 2,000 generations: at 2,000
+    last = [r.history["best_fitness"][-1] for r in _logged(store, "neat")]
+    assert (neat["ours_generation"], neat["n"], neat["ours"]) == (2000, 2, np.mean(last))
     references = {r["algorithm"]: r for r in document["references"]}
     assert references["jacobian"]["value"] == -0.6112
     assert references["jacobian"]["source"] == "runs, n=3"
