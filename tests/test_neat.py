@@ -371,7 +371,9 @@ def test_benchmark_section_reports_the_split() -> None:
     for pop in ("pop_150", "pop_30"):
         f = figures[pop]
         assert f["step_ms"] > 0 and f["network_ms"] > 0 and f["task_fitness_ms"] > 0
-        assert f["evaluate_ms"] == pytest.approx(f["network_ms"] + f["task_fitness_ms"])
-        assert f["neat_ms"] == pytest.approx(f["step_ms"] - f["evaluate_ms"])
-    assert figures["activate"]["per_genome_ms"] > 0
+        for unit in ("ms", "cpu_ms"):
+            evaluate = f[f"network_{unit}"] + f[f"task_fitness_{unit}"]
+            assert f[f"evaluate_{unit}"] == pytest.approx(evaluate)
+            assert f[f"neat_{unit}"] == pytest.approx(f[f"step_{unit}"] - evaluate)
+    assert figures["activate"]["per_genome_cpu_ms"] > 0
     assert isinstance(figures["meets_target"], bool)

@@ -10,9 +10,11 @@ as a whole (``NEAT.step``) and its population's evaluation is timed again on its
   stagnation and speciation plus the adapter's bookkeeping (``step_ms - evaluate_ms``; the
   re-timed evaluation finds its structures compiled, so compiling new ones counts here).
 
+Each figure comes as wall time (``*_ms``) and as this process's CPU time (``*_cpu_ms``): on a
+shared machine wall time also counts waiting for a core, CPU time is what one core spends.
 For comparison, ``activate``: neat-python's per-sample ``FeedForwardNetwork.create`` +
-``activate`` on the 1023 tasks, per genome and scaled to a generation, against our
-``network_ms``. Target (issue 5): ``step_ms`` <= 25 at population 150 on one core.
+``activate`` on the 1023 tasks plus the fitness, per genome and scaled to a generation, against
+our ``evaluate_cpu_ms``. Target (issue 5): ``step_cpu_ms`` <= 25 at population 150 on one core.
 """
 
 from __future__ import annotations
@@ -21,7 +23,8 @@ import os
 import statistics
 import time
 from collections.abc import Callable
-from typing import Any
+from functools import partial
+from typing import Any, TypeVar
 
 import neat
 import numpy as np
@@ -32,13 +35,14 @@ from baselines.neat_eval import evaluate_genomes
 from eant2.tasks.visual_servoing import load_task
 
 TARGET_MS = 25.0
+T = TypeVar("T")
 
 
-def _ms(run: Callable[[], Any], repeat: int = 1) -> float:
-    start = time.perf_counter()
-    for _ in range(repeat):
-        run()
-    return (time.perf_counter() - start) / repeat * 1e3
+def _ms(run: Callable[[], T]) -> tuple[tuple[float, float], T]:
+    """(wall, CPU) milliseconds of one call, and its result."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    result = run()
+    return ((time.perf_counter() - wall) * 1e3, (time.process_time() - cpu) * 1e3), result
 
 
 def _generations(task: Any, pop_size: int, warmup: int, measured: int) -> dict[str, float]:
@@ -48,40 +52,40 @@ def _generations(task: Any, pop_size: int, warmup: int, measured: int) -> dict[s
     state = algorithm.init(task, np.random.default_rng(0))
     for _ in range(warmup):
         state, _ = algorithm.step(state)
-    rows: dict[str, list[float]] = {k: [] for k in ("step", "network", "task_fitness")}
+    rows: dict[str, list[tuple[float, float]]] = {"step": [], "network": [], "task_fitness": []}
     for _ in range(measured):
         genomes = list(state.population.values())
-        start = time.perf_counter()
-        state, _ = algorithm.step(state)
-        rows["step"].append((time.perf_counter() - start) * 1e3)
-        moves = evaluate_genomes(genomes, genome_config, task.inputs)
-        rows["network"].append(
-            _ms(lambda g=genomes: evaluate_genomes(g, genome_config, task.inputs))
+        times, (state, _) = _ms(partial(algorithm.step, state))
+        rows["step"].append(times)
+        times, moves = _ms(partial(evaluate_genomes, genomes, genome_config, task.inputs))
+        rows["network"].append(times)
+        rows["task_fitness"].append(_ms(partial(task.fitness, moves))[0])
+    figures: dict[str, float] = {}
+    for suffix, column in (("ms", 0), ("cpu_ms", 1)):
+        step, network, fitness = (statistics.median(r[column] for r in rows[k]) for k in rows)
+        figures.update(
+            {
+                f"step_{suffix}": step,
+                f"evaluate_{suffix}": network + fitness,
+                f"network_{suffix}": network,
+                f"task_fitness_{suffix}": fitness,
+                f"neat_{suffix}": step - network - fitness,
+            }
         )
-        rows["task_fitness"].append(_ms(lambda m=moves: task.fitness(m)))
-    step, network, fitness = (
-        statistics.median(rows[k]) for k in ("step", "network", "task_fitness")
-    )
-    return {
-        "step_ms": step,
-        "evaluate_ms": network + fitness,
-        "network_ms": network,
-        "task_fitness_ms": fitness,
-        "neat_ms": step - network - fitness,
-        "generations_measured": float(measured),
-        "hours_per_100k_generations": step * 100_000 / 3.6e6,
-    }
+    figures["generations_measured"] = float(measured)
+    figures["hours_per_100k_generations"] = figures["step_ms"] * 100_000 / 3.6e6
+    return figures
 
 
 def _activate(task: Any, genomes: list[Any], config: neat.Config) -> float:
-    """Milliseconds per genome: neat-python's create + activate row by row, and the fitness."""
+    """CPU milliseconds per genome: neat-python's create + activate row by row, and fitness."""
 
     def one(genome: Any) -> None:
         network = neat.nn.FeedForwardNetwork.create(genome, config)
         moves = np.array([network.activate(row) for row in task.inputs.tolist()])
         task.fitness(moves)
 
-    return statistics.median(_ms(lambda g=g: one(g)) for g in genomes)
+    return statistics.median(_ms(partial(one, g))[0][1] for g in genomes)
 
 
 def run(quick: bool) -> dict[str, Any]:
@@ -97,16 +101,16 @@ def run(quick: bool) -> dict[str, Any]:
     state = NEAT(params).init(task, np.random.default_rng(1))
     genomes = list(state.population.values())[: 3 if quick else 20]
     per_genome = _activate(task, genomes, config)
-    ours = figures["pop_150"]["network_ms"] + figures["pop_150"]["task_fitness_ms"]
+    ours = figures["pop_150"]["evaluate_cpu_ms"]
     figures["activate"] = {
-        "per_genome_ms": per_genome,
-        "pop_150_generation_ms": per_genome * 150,
-        "vectorised_pop_150_generation_ms": ours,
+        "per_genome_cpu_ms": per_genome,
+        "pop_150_generation_cpu_ms": per_genome * 150,
+        "vectorised_pop_150_generation_cpu_ms": ours,
         "speedup": per_genome * 150 / ours,
     }
     # a shared machine: the 1-minute load average around the measurement, for reading the figures
     figures["load_average"] = [load_before, os.getloadavg()[0]]
     figures["cpu_count"] = os.cpu_count()
     figures["target_ms_pop_150"] = TARGET_MS
-    figures["meets_target"] = figures["pop_150"]["step_ms"] <= TARGET_MS
+    figures["meets_target"] = figures["pop_150"]["step_cpu_ms"] <= TARGET_MS
     return figures
