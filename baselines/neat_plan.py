@@ -61,11 +61,12 @@ class NodeEval:
         reduce, empty = AGGREGATIONS[self.aggregation]
         if self.order.size == 0:
             return np.full((weights.shape[0], XT.shape[1]), empty)
+        G, N = weights.shape[0], XT.shape[1]
+        sources = np.empty((len(self.node_sources), G, N))
+        for k, (layer, row) in enumerate(self.node_sources):
+            sources[k] = values[layer][:, row]
         from_inputs = weights[:, self.input_links].T[:, :, None] * XT[self.input_rows][:, None]
-        sources = [values[layer][:, row] for layer, row in self.node_sources]
-        from_nodes = weights[:, self.node_links].T[:, :, None] * np.reshape(
-            sources, (len(sources), *from_inputs.shape[1:2], XT.shape[1])
-        )
+        from_nodes = weights[:, self.node_links].T[:, :, None] * sources
         terms = np.concatenate([from_inputs, from_nodes])[self.order]  # (k, G, N)
         return reduce(np.moveaxis(terms, 0, -1))
 
