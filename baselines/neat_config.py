@@ -12,7 +12,7 @@ parses that file back into a ``neat.Config``. How each NEAT4J setting maps onto 
   ``weight_mutate_rate`` 0.25 x 0.15 = 0.0375.
 - weight scale (not in the paper): neat-python's example values, initial and replacement
   weights N(0, 1), perturbation N(0, 0.5), clamped to [-30, 30]. A pilot with the clamp at
-  +-1000 reached the same fitness in 3,000 generations, so the clamp does not bind here.
+  +-1000 reached no better fitness in 3,000 generations (-0.282 vs -0.274, population 30).
 - toggling: neat-python redraws the ``enabled`` flag (it flips in half the cases), so
   PToggleLink 0.0001 becomes ``enabled_mutate_rate`` 0.0002.
 - no biases: bias initialised with mean 0 and deviation 0 and never mutated, so every bias is 0.0
