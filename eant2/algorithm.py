@@ -247,6 +247,16 @@ class EANT2:
     def best(self, state: EANT2State) -> GenomeController:
         return GenomeController(state.population[0].genome)
 
+    def controller_artifact(self, state: EANT2State) -> dict[str, Any]:
+        """What the pipeline logs as ``best/<name>``: the best genome in DESIGN.md's JSON form
+        (``genome.json``, loadable with ``Genome.from_dict``) and its fitness
+        (``best.json``)."""
+        best = state.population[0]
+        return {
+            "genome.json": best.genome.to_dict(),
+            "best.json": {"fitness": float(best.fitness), "generation": state.generation - 1},
+        }
+
     # -- helpers ------------------------------------------------------------------------------
 
     def _metrics(self, state: EANT2State, results: Sequence[CMAESResult]) -> Metrics:

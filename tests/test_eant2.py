@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import json
 import os
 import random
 import re
@@ -19,8 +20,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from eant2.algorithm import EANT2, EANT2Params, EANT2State
+from eant2.algorithm import EANT2, EANT2Params, EANT2State, GenomeController
 from eant2.checkpoint import load_checkpoint, save_checkpoint
+from eant2.genome import Genome
 from eant2.parallel import ProcessExecutor, WorkerFaultError
 from eant2.protocol import ALGORITHMS, METRIC_NAMES
 from eant2.tasks.visual_servoing import load_task
@@ -205,6 +207,20 @@ def test_state_is_a_frozen_dataclass(
 ) -> None:
     with pytest.raises(dataclasses.FrozenInstanceError):
         reference[2].generation = 0  # type: ignore[misc]
+
+
+def test_controller_artifact_is_the_best_genome_in_loadable_json(
+    task: Any, reference: tuple[EANT2State, list[dict[str, float]], EANT2State]
+) -> None:
+    final = reference[2]
+    artifact = EANT2(EANT2Params(**SMALL)).controller_artifact(final)
+    genome = Genome.from_dict(json.loads(json.dumps(artifact["genome.json"])))
+    assert genome.to_dict() == final.population[0].genome.to_dict()
+    controller = GenomeController(genome)
+    assert float(task.fitness(controller(task.inputs))) == pytest.approx(
+        artifact["best.json"]["fitness"], abs=1e-12
+    )
+    assert artifact["best.json"]["generation"] == GENERATIONS
 
 
 @dataclasses.dataclass(frozen=True)
