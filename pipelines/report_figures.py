@@ -154,28 +154,35 @@ def _mean(ax: Axes, frame: pd.DataFrame, y: str, color: Any, gid: str = "mean", 
     band.set_gid(f"band:{gid}")
 
 
-def _paper_marks(ax: Axes, algorithm: str, metric: str) -> None:
+#: On a linear generation axis, a paper value this many times beyond our last generation is
+#: marked at the axis' right edge (a star at 25,000 would squash 5 generations of data to x=0).
+FAR_BEYOND = 10
+
+
+def _paper_marks(ax: Axes, algorithm: str, metric: str, last: int, log: bool) -> None:
+    """Stars at the paper's (generation, value); far beyond a linear axis: at its right edge,
+    pointing on, labelled with the generation."""
     for value in paper_values(algorithm, metric):
         if value.generation is None:
             continue
-        ax.plot(
-            [value.generation],
-            [value.value],
-            "*",
-            ms=12,
-            mfc="white",
-            mec="black",
-            mew=1.2,
-            zorder=6,
-            gid="paper",
-        )
+        star: dict[str, Any] = {"ms": 12, "mfc": "white", "mec": "black", "mew": 1.2, "zorder": 6}
+        text: dict[str, Any] = {"textcoords": "offset points", "fontsize": 8, "zorder": 6}
+        if log or value.generation <= FAR_BEYOND * last:
+            ax.plot([value.generation], [value.value], "*", gid="paper", **star)
+            number = f"{value.value:g}".replace("-", "\N{MINUS SIGN}")  # as on the tick labels
+            ax.annotate(number, (value.generation, value.value), xytext=(6, 4), **text)
+            continue
+        edge = ax.get_yaxis_transform()  # x in axes fraction, y in data
+        ax.plot([1.0], [value.value], ">", transform=edge, clip_on=False, gid="paper", **star)
+        label = f"{value.value:g} at {value.generation:,} →".replace("-", "\N{MINUS SIGN}")
         ax.annotate(
-            f"{value.value:g}",
-            (value.generation, value.value),
-            textcoords="offset points",
-            xytext=(6, 4),
-            fontsize=8,
-            zorder=6,
+            label,
+            (1.0, value.value),
+            xycoords=edge,
+            xytext=(-9, 0),
+            ha="right",
+            va="center",
+            **text,
         )
 
 
@@ -243,7 +250,7 @@ def figure3(curves: Curves, settings: PlotSettings) -> Figure | None:
             _mean(ax, frame[frame["run_id"].isin(finished)], metric, color)
             if metric == "best_fitness":
                 _references(ax, curves)
-            _paper_marks(ax, algorithm, metric)
+            _paper_marks(ax, algorithm, metric, int(frame["generation"].max()), log)
             _generation_axis(ax, log)
             ax.set_ylabel(METRIC_LABELS[metric] if column == 0 or row == 1 else "")
             if row == 0:
@@ -330,7 +337,11 @@ def generalisation_figure(curves: Curves, settings: PlotSettings) -> Figure:
         method=[label(a) for a in curves.per_run["algorithm"]],
         run=np.where(curves.per_run["finished"], "finished", "did not finish"),
     ).dropna(subset=["final_best_fitness", "final_test_fitness"])
-    ax.set(xlabel="final training fitness", ylabel="final test fitness", title="every run, final")
+    ax.set(
+        xlabel="final training fitness",
+        ylabel="final test fitness",
+        title="final fitness, every run",
+    )
     if final.empty:
         ax.text(0.5, 0.5, "no run logged test_fitness", ha="center", transform=ax.transAxes)
         fig.suptitle("Generalisation: training vs test fitness of the best individual")
@@ -350,9 +361,12 @@ def generalisation_figure(curves: Curves, settings: PlotSettings) -> Figure:
         edgecolor="black",
         linewidth=0.4,
     )
+    # Same limits on both axes (the diagonal at 45 degrees), at least 0.1 wide: a gap of 0.005
+    # between training and test must not look like one of 0.5.
     pairs = final[["final_best_fitness", "final_test_fitness"]].to_numpy()
-    low, high = float(pairs.min()), float(pairs.max())
-    pad = 0.05 * max(high - low, 0.01)
-    ax.plot([low - pad, high + pad], [low - pad, high + pad], color="0.5", lw=1, gid="diagonal")
+    middle, half = (pairs.min() + pairs.max()) / 2, 0.56 * max(np.ptp(pairs), 0.1)
+    limits = (float(middle - half), float(middle + half))
+    ax.plot(limits, limits, color="0.5", lw=1, gid="diagonal")
+    ax.set(xlim=limits, ylim=limits)
     fig.suptitle("Generalisation: training vs test fitness of the best individual")
     return fig

@@ -276,6 +276,25 @@ def test_a_missing_method_leaves_no_empty_panel(built: tuple[report.Contents, An
             assert fig.axes[0].get_title().startswith("EANT2")
 
 
+def test_paper_values_far_beyond_a_short_run_sit_at_the_edge(
+    built: tuple[report.Contents, Any],
+) -> None:
+    _, data = built
+    runs = data.runs[data.runs["algorithm"] == "neat"]
+    history = data.history[data.history["run_id"].isin(runs["run_id"])]
+    history = history[history["generation"] <= 5]  # a smoke run: 5 generations, linear axis
+    per_run = run_summary(runs, history)
+    references = reference_levels(algorithm_summary(per_run, history), per_run)
+    fig = figure3(Curves.build(per_run, history, references), PlotSettings())
+    assert fig is not None
+    fitness = fig.axes[0]
+    assert fitness.get_xscale() == "linear" and fitness.get_xlim()[1] < 10  # not squashed
+    marks = _lines(fitness, "paper")
+    assert len(marks) == 2 and all(
+        m.get_transform() == fitness.get_yaxis_transform() for m in marks
+    )
+
+
 def test_user_errors_are_one_clear_line(
     store: tuple[str, SyntheticExperiment], tmp_path: Path
 ) -> None:
