@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 import hydra
+import pandas as pd
 from hydra import compose, initialize_config_dir
 from hydra.core.config_store import ConfigStore
 from hydra.errors import HydraException
@@ -128,9 +129,9 @@ class Contents:
     """Everything the report says, before anything is written."""
 
     meta: Meta
-    per_run: Any  # pd.DataFrame, one row per run (report_summary.run_summary)
-    per_algorithm: Any  # pd.DataFrame (report_summary.algorithm_summary)
-    comparison: Any  # pd.DataFrame (report_summary.paper_comparison)
+    per_run: pd.DataFrame  # one row per run (report_summary.run_summary)
+    per_algorithm: pd.DataFrame  # one row per algorithm (report_summary.algorithm_summary)
+    comparison: pd.DataFrame  # the paper's values next to ours (report_summary.paper_comparison)
     references: tuple[summary.Reference, ...]
     pages: tuple[Page, ...]
 
@@ -178,7 +179,7 @@ def assemble(client: MlflowClient, data: ExperimentData, plot: PlotSettings) -> 
     return Contents(meta, per_run, per_algorithm, comparison, tuple(references), tuple(pages))
 
 
-def _network_page(client: MlflowClient, per_run: Any) -> Page | None:
+def _network_page(client: MlflowClient, per_run: pd.DataFrame) -> Page | None:
     """The best run (final best fitness) that logged a genome JSON, drawn; None if none did."""
     ranked = per_run.sort_values("final_best_fitness", ascending=False, na_position="last")
     for run in ranked.to_dict(orient="records"):
@@ -237,11 +238,13 @@ def write(contents: Contents, outputs: Outputs) -> None:
             for page in contents.pages:
                 pdf.savefig(page.figure)
         os.replace(partial, outputs.pdf)
-        per_run = contents.per_run.drop(columns=["start_time", "end_time"]).assign(
+        per_run = contents.per_run.assign(
             start_time=contents.per_run["start_time"].astype("str"),
             end_time=contents.per_run["end_time"].astype("str"),
         )
-        per_run.to_csv(outputs.csv, index=False)
+        params = [c for c in per_run.columns if str(c).startswith("params.")]
+        per_run = per_run[[c for c in per_run.columns if c not in params] + params]
+        per_run.to_csv(outputs.csv, index=False)  # the summary first, then the run's config
         outputs.json.write_text(json.dumps(summary_document(contents), indent=2) + "\n")
     except OSError as error:
         partial.unlink(missing_ok=True)
@@ -251,6 +254,8 @@ def write(contents: Contents, outputs: Outputs) -> None:
 
 
 def summary_document(contents: Contents) -> dict[str, Any]:
+    """The JSON summary: provenance, references, per algorithm, paper comparison, per run
+    (without params: the CSV has them)."""
     meta = contents.meta
     return summary.to_jsonable(
         {
@@ -266,7 +271,7 @@ def summary_document(contents: Contents) -> dict[str, Any]:
             "algorithms": summary.records(contents.per_algorithm),
             "paper": summary.records(contents.comparison),
             "runs": summary.records(
-                contents.per_run[[c for c in contents.per_run if not c.startswith("params.")]]
+                contents.per_run[[c for c in contents.per_run if not str(c).startswith("params.")]]
             ),
         }
     )
