@@ -37,12 +37,9 @@ bench: $(STAMP)
 
 reproduce: $(STAMP)
 	$(BIN)/python -m eant2.tasks.visual_servoing --summary
-	@algorithms=$$($(BIN)/python -c "from eant2.protocol import load_all; from pipelines.config import available_algorithms; print(','.join(available_algorithms(load_all())))"); \
-	if [ -z "$$algorithms" ]; then echo "reproduce: no algorithm has landed yet"; exit 0; fi; \
-	echo "reproduce: sweep experiment=$(EXPERIMENT) over algorithm=$$algorithms (see the experiment's seeds)"; \
-	$(BIN)/python -m pipelines.run -m experiment=$(EXPERIMENT) hydra/launcher=joblib "algorithm=$$algorithms"
-	@if [ -f pipelines/report.py ]; then $(BIN)/python -m pipelines.report tracking.experiment_name=$(EXPERIMENT); \
-	else echo "reproduce: pipelines.report has not landed yet; runs are in mlflow.db (make ui)"; fi
+	$(BIN)/python -m pipelines.run -m experiment=$(EXPERIMENT) hydra/launcher=joblib
+	$(BIN)/python -m pipelines.report tracking.experiment_name=$(EXPERIMENT) select.parent_run_id=latest
+	@echo "reproduce: report in reports/$(EXPERIMENT).pdf; runs in mlflow.db (make ui)"
 
 report: $(STAMP)
 	$(BIN)/python -m pipelines.report tracking.experiment_name=$(EXPERIMENT)

@@ -12,7 +12,7 @@ tracking:
   experiment_name: quick
 
 select:
-  parent_run_id: null  # only the children of this multirun parent run
+  parent_run_id: null  # only the children of this multirun parent run ("latest": the newest sweep)
   algorithms: []       # only these `algorithm` tags (empty: all)
   statuses: []         # only these MLflow statuses: FINISHED, FAILED, KILLED, RUNNING, SCHEDULED
 

@@ -44,6 +44,7 @@ HISTORY_METRICS: tuple[str, ...] = (*METRIC_NAMES, "wall_time_s")
 #: MLflow run statuses a selection may name.
 RUN_STATUSES: tuple[str, ...] = ("RUNNING", "SCHEDULED", "FINISHED", "FAILED", "KILLED")
 PARENT_TAG = "mlflow.parentRunId"
+LATEST = "latest"  # select.parent_run_id=latest: the most recent sweep of the experiment
 _RUN_TAGS: tuple[str, ...] = ("algorithm", "seed", "experiment", "git_commit", "hydra_job")
 
 
@@ -55,7 +56,8 @@ class ReportError(Exception):
 class Selection:
     """Which runs the report covers: an MLflow experiment, optionally narrowed down.
 
-    ``parent_run_id``: only the children of that multirun parent; ``algorithms``/``statuses``:
+    ``parent_run_id``: only the children of that multirun parent (``"latest"``: of the
+    experiment's most recent sweep); ``algorithms``/``statuses``:
     only runs with these ``algorithm`` tags / MLflow statuses (empty: all).
     """
 
@@ -132,6 +134,10 @@ def load_experiment(client: MlflowClient, selection: Selection) -> ExperimentDat
             f"in {uri} (experiments there: {', '.join(names) or 'none'})"
         )
     filter_string = ""
+    if selection.parent_run_id == LATEST:
+        selection = dataclasses.replace(
+            selection, parent_run_id=_latest_sweep(client, experiment.experiment_id, uri)
+        )
     if selection.parent_run_id is not None:
         try:
             client.get_run(selection.parent_run_id)
@@ -160,6 +166,20 @@ def load_experiment(client: MlflowClient, selection: Selection) -> ExperimentDat
     if selection.parent_run_id is not None:
         parents = [selection.parent_run_id]
     return ExperimentData(uri, experiment.experiment_id, selection, runs, history, tuple(parents))
+
+
+def _latest_sweep(client: MlflowClient, experiment_id: str, uri: str) -> str:
+    """The run id of the experiment's most recently started sweep parent (tag ``sweep``)."""
+    newest = client.search_runs(
+        [experiment_id],
+        filter_string="tags.sweep = 'true'",
+        run_view_type=ViewType.ACTIVE_ONLY,
+        max_results=1,
+        order_by=["attributes.start_time DESC"],
+    )
+    if not newest:
+        raise ReportError(f"select.parent_run_id=latest: the experiment has no sweep in {uri}")
+    return str(newest[0].info.run_id)
 
 
 def _describe(selection: Selection) -> str:

@@ -77,6 +77,7 @@ def log_synthetic_experiment(
     parent = client.create_run(experiment_id, run_name=f"{experiment_name}-sweep")
     parent_id = parent.info.run_id
     client.set_tag(parent_id, "git_commit", COMMIT)
+    client.set_tag(parent_id, "sweep", "true")  # as pipelines.callbacks tags a sweep's parent
     plan = [("eant2", s, eant2_generations) for s in eant2_seeds]
     plan += [("neat", s, neat_generations) for s in neat_seeds]
     plan += [(b, s, 1) for b in ("jacobian", "no_move") for s in baseline_seeds]

@@ -109,6 +109,20 @@ def test_selection_by_parent_algorithm_and_status(store: tuple[str, SyntheticExp
     assert sorted(set(levels.runs["algorithm"])) == ["jacobian", "no_move"]
 
 
+def test_latest_selects_the_newest_sweep_only(tmp_path: Path) -> None:
+    """`make reproduce` run twice into one store reports the sweep it just ran."""
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    small = dict(eant2_seeds=(0,), eant2_generations=3, neat_seeds=(), baseline_seeds=(0,))
+    log_synthetic_experiment(uri, "quick", failed=None, **small)
+    newer = log_synthetic_experiment(uri, "quick", failed=None, **small)
+    client = open_client(uri)
+    everything = load_experiment(client, Selection("quick"))
+    latest = load_experiment(client, Selection("quick", parent_run_id="latest"))
+    assert len(everything.runs) == 2 * len(latest.runs)
+    assert set(latest.runs["run_id"]) == {r.run_id for r in newer.runs}
+    assert latest.parent_run_ids == (newer.parent_run_id,)
+
+
 def test_sql_fast_path_equals_the_public_api(store: tuple[str, SyntheticExperiment]) -> None:
     uri, logged = store
     client = open_client(uri)
