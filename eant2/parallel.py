@@ -104,6 +104,23 @@ def _run_in_worker(job: Any) -> Any:
     return fn(context, job)
 
 
+def process_context(method: str) -> multiprocessing.context.BaseContext:
+    """The multiprocessing context ``method`` (``spawn``/``forkserver``/``fork``), usable here.
+
+    A child started by ``spawn`` or ``forkserver`` restores its parent's *default* start method.
+    Inside a joblib (loky) worker, which is where every job of ``hydra/launcher=joblib`` runs,
+    that default is ``loky``, a method plain multiprocessing does not know: the child dies with
+    "cannot find context for 'loky'" and the pool breaks. In such a process the default is reset
+    to ``method`` first (a process-wide setting, and the only one that works here).
+    """
+    if multiprocessing.get_start_method(allow_none=True) not in (
+        None,
+        *multiprocessing.get_all_start_methods(),
+    ):
+        multiprocessing.set_start_method(method, force=True)
+    return multiprocessing.get_context(method)
+
+
 class ProcessExecutor(Generic[C, J, R]):
     """A local process pool with bounded retries of jobs whose worker died (module docstring)."""
 
@@ -120,7 +137,7 @@ class ProcessExecutor(Generic[C, J, R]):
             raise ValueError(f"n_workers must be >= 1, got {n_workers}")
         self._fn, self._context, self._describe = fn, context, describe
         self.n_workers, self.max_retries = n_workers, max_retries
-        self._mp = multiprocessing.get_context(start_method)
+        self._mp = process_context(start_method)
         self._pool: cf.ProcessPoolExecutor | None = None
         #: How often the pool was recreated after a worker died.
         self.restarts = 0

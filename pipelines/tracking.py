@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import logging
-import multiprocessing
 import subprocess
 import sys
 import time
@@ -35,6 +34,8 @@ import yaml
 from mlflow import MlflowClient
 from mlflow.entities import Metric, Param
 from mlflow.exceptions import MlflowException
+
+from eant2.parallel import process_context
 
 log = logging.getLogger(__name__)
 
@@ -256,7 +257,7 @@ class MetricLogger:
         try:
             if self.background and self.buffer:
                 if self._pool is None:
-                    context = multiprocessing.get_context("spawn")
+                    context = process_context("spawn")  # also inside a joblib worker
                     self._pool = ProcessPoolExecutor(
                         1, context, initializer=_writer_init, initargs=(self._uri(), self.retry)
                     )

@@ -159,3 +159,28 @@ def test_unknown_executor_and_missing_ray_are_clear(monkeypatch: pytest.MonkeyPa
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
     with pytest.raises(ImportError, match=r"executor 'ray' needs Ray.*pip install 'eant2\[ray\]'"):
         make_executor("ray", affine, CONTEXT)
+
+
+def _pool_inside_a_joblib_worker(start_method: str) -> tuple[str | None, list[int]]:
+    """What a job of ``hydra/launcher=joblib`` does: start a process pool in a loky worker."""
+    import multiprocessing
+
+    # A fresh loky worker's default; a reused one may have been reset by an earlier job.
+    multiprocessing.set_start_method("loky", force=True)
+    before = multiprocessing.get_start_method(allow_none=True)
+    executor = ProcessExecutor(affine, CONTEXT, n_workers=1, start_method=start_method)
+    try:
+        return before, executor.map([1, 2])
+    finally:
+        executor.close()
+
+
+@pytest.mark.parametrize("start_method", ["forkserver", "spawn"])
+def test_process_pools_start_inside_a_joblib_worker(start_method: str) -> None:
+    joblib = pytest.importorskip("joblib")
+    done = joblib.Parallel(n_jobs=2, backend="loky")(  # n_jobs=1 would run in this process
+        [joblib.delayed(_pool_inside_a_joblib_worker)(start_method) for _ in range(2)]
+    )
+    for before, results in done:
+        assert before == "loky"  # the trap: a child would try to restore this start method
+        assert results == [affine(CONTEXT, 1), affine(CONTEXT, 2)]
