@@ -183,7 +183,7 @@ def test_bad_override_exits_2_with_one_line_and_creates_nothing(
     ("experiment", "expected"),
     [
         ("paper", {"eant2": 15, "neat": 100_000, "jacobian": 1, "no_move": 1}),
-        ("quick", {"eant2": 5, "neat": 3000, "jacobian": 1, "no_move": 1}),
+        ("quick", {"eant2": 8, "neat": 10000, "jacobian": 1, "no_move": 1}),
     ],
 )
 def test_generations_differ_per_algorithm_within_one_experiment(
