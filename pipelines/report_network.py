@@ -230,6 +230,14 @@ def _nodes(
     ax: Axes, structure: Structure, position: dict[tuple[str, int], tuple[float, float]]
 ) -> None:
     outputs = {neuron: j for j, neuron in enumerate(structure.outputs)}
+    # Hidden neurons are numbered h1, h2, ... bottom-up, left to right: their genome ids are
+    # random 31-bit numbers (eant2.mutation), unreadable in a drawing.
+    hidden = sorted(
+        (xy[1], xy[0], key)
+        for (kind, key), xy in position.items()
+        if kind != "input" and kind != "bias" and key not in outputs
+    )
+    number = {key: n for n, (_, _, key) in enumerate(hidden, start=1)}
     for (kind, key), (x, y) in position.items():
         if kind == "input":
             text, face, marker = f"x{key}", "#dddddd", "s"
@@ -238,7 +246,7 @@ def _nodes(
         elif key in outputs:
             text, face, marker = f"y{outputs[key]}", "#f2c45f", "o"
         else:
-            text, face, marker = f"h{key}", "#a6cbe3", "o"
+            text, face, marker = f"h{number[key]}", "#a6cbe3", "o"
         ax.plot(x, y, marker, ms=19, mfc=face, mec="black", mew=0.8, zorder=3, gid=f"node:{kind}")
         ax.text(x, y, text, ha="center", va="center", fontsize=7, zorder=4)
 
