@@ -43,6 +43,7 @@ from eant2.cmaes import CMAESSettings, default_popsize, maximise
 from eant2.genome import Genome, minimal
 from eant2.mutation import MutationParams, mutate
 from eant2.network import compile
+from eant2.protocol import METRIC_NAMES
 from eant2.selection import Individual
 from eant2.tasks.visual_servoing import load_task
 
@@ -156,12 +157,7 @@ def run(quick: bool) -> dict[str, Any]:
 
 COLUMNS = (
     "generation",
-    "best_fitness",
-    "mean_fitness",
-    "best_size",
-    "best_hidden",
-    "test_fitness",
-    "evaluations",
+    *METRIC_NAMES,
     "cma_iterations",
     "population_size",
     "generation_wall_s",
