@@ -165,13 +165,21 @@ class ProcessExecutor(Generic[C, J, R]):
             self._pool = None
 
     def map(self, jobs: Sequence[J]) -> list[R]:
+        """Run ``jobs``; results in job order.
+
+        A worker that dies breaks the whole pool, and every job in flight fails with it, so
+        the culprit is known only if it ran alone. Jobs in flight together when the pool broke
+        become *suspects*: each is re-run alone, and only a death while a job runs alone counts
+        as one of its attempts. An innocent job is never blamed (nor given up) for a neighbour.
+        """
         results: dict[int, R] = {}
         attempts = [0] * len(jobs)
         todo = deque(range(len(jobs)))
         running: dict[cf.Future[R], int] = {}
+        suspects: set[int] = set()
 
         def lost(index: int) -> None:
-            """The worker running job ``index`` died: count an attempt, queue it again."""
+            """The worker running job ``index`` (alone) died: count an attempt, queue it again."""
             attempts[index] += 1
             if attempts[index] > self.max_retries:
                 self._discard_pool()
@@ -181,9 +189,16 @@ class ProcessExecutor(Generic[C, J, R]):
                 )
             todo.appendleft(index)
 
+        def may_submit() -> bool:
+            if not todo or len(running) >= self.n_workers:
+                return False
+            if any(i in suspects for i in running.values()):
+                return False  # a suspect runs alone
+            return not (todo[0] in suspects and running)
+
         while todo or running:
             broken = False
-            while todo and len(running) < self.n_workers and not broken:
+            while may_submit() and not broken:
                 index = todo.popleft()
                 try:
                     running[self._get_pool().submit(_run_in_worker, jobs[index])] = index
@@ -196,16 +211,23 @@ class ProcessExecutor(Generic[C, J, R]):
             if broken:  # every in-flight job fails with the pool: collect what finished
                 cf.wait(running, timeout=60.0)
                 done = set(running)
-            for future in sorted(done, key=running.__getitem__, reverse=True):
+            casualties: list[int] = []
+            for future in sorted(done, key=running.__getitem__):
                 index = running.pop(future)
                 exc = future.exception() if future.done() else BrokenProcessPool()
                 if exc is None:
                     results[index] = future.result()
+                    suspects.discard(index)
                 elif isinstance(exc, BrokenProcessPool):
-                    lost(index)
+                    casualties.append(index)
                 else:
                     self._discard_pool()
                     raise JobError(f"{self._describe(jobs[index])} failed: {exc!r}") from exc
+            if len(casualties) == 1:
+                lost(casualties[0])
+            else:  # culprit unknown: run each alone next
+                suspects.update(casualties)
+                todo.extendleft(reversed(casualties))
             if broken:
                 self._discard_pool()
                 self.restarts += 1

@@ -120,6 +120,26 @@ def test_a_job_that_keeps_killing_its_worker_fails_the_run_with_its_name() -> No
     assert time.monotonic() - started < 60
 
 
+def die_on_three_others_slow(context: object, job: int) -> int:
+    if job == 3:
+        os.kill(os.getpid(), signal.SIGKILL)
+    time.sleep(0.5)  # still running when job 3 takes the pool down
+    return job
+
+
+def test_a_neighbour_of_a_dying_job_is_never_blamed() -> None:
+    """Both in-flight jobs fail with the broken pool; only the one that dies alone is named."""
+    executor = ProcessExecutor(
+        die_on_three_others_slow, None, n_workers=2, max_retries=0, describe=lambda j: f"job {j}"
+    )
+    try:
+        with pytest.raises(WorkerFaultError, match=r"^job 3: its worker process died 1 times"):
+            executor.map([3, 4])
+        assert executor.map([4, 5]) == [4, 5]
+    finally:
+        executor.close()
+
+
 def test_a_worker_that_dies_once_is_retried(tmp_path: Path) -> None:
     executor = ProcessExecutor(die_once, tmp_path, n_workers=2, max_retries=1)
     try:
