@@ -58,7 +58,10 @@ def grown(size: int, rng: np.random.Generator) -> Genome:
     genome = minimal(10, 3)
     while len(genome) < size:
         near = size - len(genome) <= 12 and bool(genome.hidden_neurons())
-        genome = mutate(genome, rng, _GROW_ONE if near else _GROW)
+        try:
+            genome = mutate(genome, rng, _GROW_ONE if near else _GROW)
+        except ValueError:  # every connection and bias is there already: add a neuron
+            genome = mutate(genome, rng, _GROW)
     return genome
 
 
