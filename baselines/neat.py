@@ -166,18 +166,11 @@ class NEAT:
             return population
 
         population, random_state = _with_random(seed, create)
-        species, next_species_key = _detach(population.species)
         return NEATState(
             params=p,
             task=task,
             generation=0,
-            population=population.population,
-            species=species,
-            next_genome_key=next(population.reproduction.genome_indexer),
-            next_species_key=next_species_key,
-            next_node_key=_next_node_key(config),
-            innovations=population.reproduction.innovation_tracker.global_counter,
-            random_state=random_state,
+            **_population_fields(population, config, random_state),
         )
 
     def step(self, state: NEATState) -> tuple[NEATState, Metrics]:
@@ -214,17 +207,10 @@ class NEAT:
         if best is None or generation_best.fitness > best.fitness:  # neat-python's rule
             best = generation_best
             best_test = float(task.test_fitness(compile_genome(best, config)(task.test_inputs)))
-        species, next_species_key = _detach(population.species)
         new_state = dataclasses.replace(
             state,
             generation=state.generation + 1,
-            population=population.population,
-            species=species,
-            next_genome_key=next(population.reproduction.genome_indexer),
-            next_species_key=next_species_key,
-            next_node_key=_next_node_key(config),
-            innovations=population.reproduction.innovation_tracker.global_counter,
-            random_state=random_state,
+            **_population_fields(population, config, random_state),
             evaluations=state.evaluations + len(members),
             best=best,
             best_test_fitness=best_test,
@@ -238,7 +224,7 @@ class NEAT:
             "test_fitness": best_test,
             "evaluations": float(new_state.evaluations),
             "mean_size": float(np.mean([self._size(g)[0] for g in members])),
-            "species": float(len(species.species)),
+            "species": float(len(new_state.species.species)),
         }
         return new_state, metrics
 
@@ -261,6 +247,22 @@ class NEAT:
         """``(size, hidden)``: node genes + enabled connection genes; hidden node genes."""
         nodes, enabled = genome.size()
         return nodes + enabled, nodes - self.params.num_outputs
+
+
+def _population_fields(
+    population: neat.Population, config: neat.Config, random_state: Any
+) -> dict[str, Any]:
+    """The ``NEATState`` fields that hold neat-python's population between generations."""
+    species, next_species_key = _detach(population.species)
+    return {
+        "population": population.population,
+        "species": species,
+        "next_genome_key": next(population.reproduction.genome_indexer),
+        "next_species_key": next_species_key,
+        "next_node_key": _next_node_key(config),
+        "innovations": population.reproduction.innovation_tracker.global_counter,
+        "random_state": random_state,
+    }
 
 
 def _next_node_key(config: neat.Config) -> int | None:
