@@ -204,6 +204,23 @@ def test_fitness_shapes_and_broadcasting(task: VisualServoing) -> None:
             task.fitness(wrong)
 
 
+def test_a_candidate_scores_the_same_whatever_its_batch(task: VisualServoing) -> None:
+    # The fast path decides some things per batch (is contact possible anywhere, which tasks need
+    # the visibility term): neighbours that touch the object or leave the sensor must not change
+    # a quiet candidate's value, not even by rounding.
+    rng = np.random.default_rng(5)
+    batch = (
+        random_moves(rng, (6,), 1.0) * np.array([0.1, 1.0, 30.0, 300.0, 1.0, 0.1])[:, None, None]
+    )
+    batch[4, :, 2] = task.depths  # every task of candidate 4 runs into the object
+    together = task.evaluate(batch)
+    for k in range(len(batch)):
+        alone = task.evaluate(batch[k])
+        np.testing.assert_array_equal(together.image_error[k], alone.image_error)
+        np.testing.assert_array_equal(together.badness[k], alone.badness)
+    assert np.all(together.badness[4] > 0) and np.all(together.badness[0] == 0)
+
+
 def test_random_and_non_finite_moves_give_finite_fitness(task: VisualServoing) -> None:
     rng = np.random.default_rng(2)
     worst = -np.sqrt(MAX_IMAGE_ERROR + MAX_BADNESS)

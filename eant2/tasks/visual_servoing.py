@@ -58,9 +58,9 @@ class TaskSet:
     """One set of start poses (training or test) with everything the fitness precomputes.
 
     features, teach_features: (N, 8); depths: (N,); inputs: (N, 10); the rest are the fast path's
-    per-task constants (module docstring): ``centroid`` (N, 2) marker centroid in the camera frame,
-    ``teach_centroid`` (N, 2) its image at the teach pose, ``teach_scale`` (N,) ``f / Z*``,
-    ``travel`` (N,) depth left before contact.
+    per-task constants (module docstring): ``centroid`` (2, N) marker centroid in the camera frame
+    (u row, v row: contiguous for the in-place arithmetic), ``teach_centroid`` (2, N) its image at
+    the teach pose, ``teach_scale`` (N,) ``f / Z*``, ``travel`` (N,) depth left before contact.
     """
 
     features: FloatArray
@@ -71,6 +71,7 @@ class TaskSet:
     teach_centroid: FloatArray
     teach_scale: FloatArray
     travel: FloatArray
+    min_travel: float  # travel.min(): no move with a smaller dz touches the object
 
     @property
     def n_tasks(self) -> int:
@@ -100,15 +101,19 @@ def _task_set(arrays: dict[str, NDArray[np.generic]], start_key: str, pairing_ke
     features = geometry.project(points, f)
     teach_features = geometry.project(teach_points, f)
     depths = points[:, 0, 2].copy()
+    travel = depths - float(arrays["contact_distance"])
     return TaskSet(
         features=features,
         teach_features=teach_features,
         depths=depths,
         inputs=geometry.controller_inputs(features, teach_features),
-        centroid=points[:, :, :2].mean(axis=1),
-        teach_centroid=f * teach_points[:, :, :2].mean(axis=1) / teach_points[:, :1, 2],
+        centroid=np.ascontiguousarray(points[:, :, :2].mean(axis=1).T),
+        teach_centroid=np.ascontiguousarray(
+            (f * teach_points[:, :, :2].mean(axis=1) / teach_points[:, :1, 2]).T
+        ),
         teach_scale=f / teach_points[:, 0, 2],
-        travel=depths - float(arrays["contact_distance"]),
+        travel=travel,
+        min_travel=float(travel.min()),
     )
 
 
@@ -139,6 +144,8 @@ class VisualServoing:
     u_counts: NDArray[np.int64]
     v_levels: FloatArray
     v_counts: NDArray[np.int64]
+    u_extent: float  # max |u_levels| (resp. v): the farthest marker from the centroid per axis
+    v_extent: float
     n_inputs: int = 10
     n_outputs: int = 3
 
@@ -177,6 +184,8 @@ class VisualServoing:
             u_counts=u_counts.astype(np.int64),
             v_levels=v_levels,
             v_counts=v_counts.astype(np.int64),
+            u_extent=float(np.abs(u_levels).max()),
+            v_extent=float(np.abs(v_levels).max()),
         )
 
     # --- the Task protocol -------------------------------------------------------------------
@@ -231,7 +240,7 @@ class VisualServoing:
         moves = np.asarray(moves, dtype=np.float64)
         if moves.shape[-2:] != (s.n_tasks, 3):
             raise ValueError(f"moves must have shape (..., {s.n_tasks}, 3), got {moves.shape}")
-        if np.all(np.abs(moves) <= MAX_MOVE):  # the common case (False if any NaN)
+        if moves.max() <= MAX_MOVE and moves.min() >= -MAX_MOVE:  # common; False if any NaN
             return self._outcome(s, moves, None, None)
         finite = (
             np.isfinite(moves[..., 0]) & np.isfinite(moves[..., 1]) & np.isfinite(moves[..., 2])
@@ -252,56 +261,88 @@ class VisualServoing:
     ) -> Outcome:
         """The fast path of ``evaluate`` for moves (..., N, 3) inside the workspace.
 
-        Written with in-place operations: it runs millions of times inside CMA-ES.
+        It runs millions of times inside CMA-ES, so it is written for speed: in-place operations,
+        and the two rarely active badness terms are first bounded cheaply. Contact is computed
+        only if some ``dz`` exceeds the smallest ``travel``; visibility only at the tasks whose
+        bound ``|centre| + scale * max|offset|`` lies outside the sensor half-width (elsewhere
+        every marker's overshoot is exactly 0). Each task's arithmetic is the same either way.
         """
         dx, dy, dz = moves[..., 0], moves[..., 1], moves[..., 2]
-        badness = dz - s.travel  # commanded penetration of the object (mm) where > 0
-        if badness.max() > 0.0:
-            # The move stops at contact: scaled by t along its line, it ends at depth travel.
-            t = s.travel / np.maximum(dz, s.travel)
-            dx, dy, dz = t * dx, t * dy, np.minimum(dz, s.travel)
-            np.maximum(badness, 0.0, out=badness)
-            badness *= 1.0 / CONTACT_SCALE
+        if dz.max() > s.min_travel:  # some task may touch the object
+            badness = dz - s.travel  # commanded penetration (mm) where > 0
+            if badness.max() > 0.0:
+                # The move stops at contact: scaled by t along its line, it ends at depth travel.
+                t = s.travel / np.maximum(dz, s.travel)
+                dx, dy, dz = t * dx, t * dy, np.minimum(dz, s.travel)
+                np.maximum(badness, 0.0, out=badness)
+                badness *= 1.0 / CONTACT_SCALE
+            else:
+                badness[...] = 0.0
         else:
-            badness[...] = 0.0
-        scale = self.focal_length / (s.depths - dz)  # f / Z' after the move
-        cu = s.centroid[:, 0] - dx
+            badness = np.zeros(dz.shape)
+        scale = np.subtract(s.depths, dz)
+        np.divide(self.focal_length, scale, out=scale)  # f / Z' after the move
+        cu = np.subtract(s.centroid[0], dx)
         cu *= scale
-        cv = s.centroid[:, 1] - dy
+        cv = np.subtract(s.centroid[1], dy)
         cv *= scale
         # Eq. (1), inner term, as centroid error plus scale error (module docstring).
-        error = s.teach_centroid[:, 0] - cu
+        error = np.subtract(s.teach_centroid[0], cu)
         error *= error
-        term = s.teach_centroid[:, 1] - cv
+        term = np.subtract(s.teach_centroid[1], cv)
         term *= term
         error += term
         np.subtract(s.teach_scale, scale, out=term)
         term *= term
         term *= self.spread
         error += term
+        self._add_visibility(badness, scale, cu, cv, term)
+        if reach is not None:
+            badness += reach
+        if badness.max() > MAX_BADNESS:
+            np.minimum(badness, MAX_BADNESS, out=badness)
+        if error.max() > MAX_IMAGE_ERROR:
+            np.minimum(error, MAX_IMAGE_ERROR, out=error)
+        if finite is not None:
+            badness[~finite] = MAX_BADNESS
+            error[~finite] = MAX_IMAGE_ERROR
+        return Outcome(image_error=error, badness=badness)
 
-        # Visibility: marker j is seen at (cu, cv) + scale * offset_j; squared distance outside.
-        for centre, levels, counts, half in (
-            (cu, self.u_levels, self.u_counts, self.sensor[0] / 2.0),
-            (cv, self.v_levels, self.v_counts, self.sensor[1] / 2.0),
+    def _add_visibility(
+        self,
+        badness: FloatArray,
+        scale: FloatArray,
+        cu: FloatArray,
+        cv: FloatArray,
+        work: FloatArray,
+    ) -> None:
+        """``badness += 1/4 sum_j (o_j / VISIBILITY_SCALE)^2`` (all arrays of one shape).
+
+        Marker j is seen at ``(cu, cv) + scale * offset_j``. Per axis, tasks whose bound
+        ``|centre| + scale * max|level|`` is inside the sensor are skipped: rounding is monotone,
+        so there every ``|centre + scale * level| - half`` is <= 0 and its term exactly 0.
+        """
+        flat = badness.reshape(-1)  # a view: badness is a new contiguous array
+        for centre, levels, counts, extent, half in (
+            (cu, self.u_levels, self.u_counts, self.u_extent, self.sensor[0] / 2.0),
+            (cv, self.v_levels, self.v_counts, self.v_extent, self.sensor[1] / 2.0),
         ):
+            np.multiply(scale, extent, out=work)
+            work += np.abs(centre)
+            hits = np.flatnonzero(work > half)
+            if not hits.size:
+                continue
+            c, sc, total = centre.reshape(-1)[hits], scale.reshape(-1)[hits], flat[hits]
             for level, count in zip(levels, counts, strict=True):
-                np.multiply(scale, level, out=term)
-                term += centre
+                term = sc * level
+                term += c
                 np.abs(term, out=term)
                 term -= half
                 np.maximum(term, 0.0, out=term)
                 term *= term
                 term *= count / (4.0 * VISIBILITY_SCALE**2)
-                badness += term
-        if reach is not None:
-            badness += reach
-        np.minimum(badness, MAX_BADNESS, out=badness)
-        np.minimum(error, MAX_IMAGE_ERROR, out=error)
-        if finite is not None:
-            badness[~finite] = MAX_BADNESS
-            error[~finite] = MAX_IMAGE_ERROR
-        return Outcome(image_error=error, badness=badness)
+                total += term
+            flat[hits] = total
 
 
 def load_task(
