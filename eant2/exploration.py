@@ -23,6 +23,7 @@ import numpy as np
 
 from eant2.cmaes import CMAESResult, CMAESSettings, maximise
 from eant2.genome import Genome
+from eant2.inputs import input_basis
 from eant2.mutation import MutationParams, mutate
 from eant2.network import compile
 from eant2.protocol import Task
@@ -71,7 +72,7 @@ class OptimiseJob:
 def optimise(task: Task, job: OptimiseJob) -> CMAESResult:
     """Run ``job`` on ``task``'s training set (the executors' job function)."""
     net = compile(job.genome)
-    inputs = task.inputs
+    inputs = input_basis(task.inputs)  # prepared once for the run's ~10^4 batches
 
     def fitness(W: np.ndarray) -> np.ndarray:  # W (lam, n_weights) -> (lam,)
         return task.fitness(net.forward(W, inputs))

@@ -73,6 +73,8 @@ class Network:
     gene_order: NDArray[np.intp]  # non-root genes, sorted by slot
     slot_starts: NDArray[np.intp]  # first position in gene_order of each used slot
     slots: NDArray[np.intp]  # used slots: rows (n_neurons, n_columns), links (n_neurons, n_id)
+    shared_slots: bool  # do several genes add into one slot (else each slot has one gene)?
+    unit_slots: NDArray[np.intp]  # each row's own column, as slots
     fold_order: tuple[int, ...]  # identity rows that read identity rows, topologically
     fold_nonlinear: bool  # does any nonlinear row read an identity row?
     levels: tuple[_Level, ...]
@@ -92,8 +94,9 @@ class Network:
 
         ``W (lam, n_weights) -> (lam, N, n_out)``; ``W (n_weights,) -> (N, n_out)``. One step
         from the zero recurrent state. Non-finite W or X propagate to the outputs. The result is
-        a transposed view of a ``(..., n_out, N)`` array (each output contiguous). ``X`` may be
-        ``eant2.inputs.input_basis(X)``, prepared once for many calls.
+        a view of an output-major ``(n_out, ..., N)`` array, so ``result[..., j]`` is contiguous
+        (what the task's arithmetic wants). ``X`` may be ``eant2.inputs.input_basis(X)``,
+        prepared once for many calls.
         """
         if isinstance(X, InputBasis):
             check_inputs(self.n_inputs, X.x, ndim=2)
@@ -114,7 +117,12 @@ class Network:
         """
         lam, nh, nc, nl = weights.shape[0], self.n_neurons, self.n_columns, self.n_nonlinear
         flat = np.zeros((lam, nh * nc + nh * (nh - nl)))
-        flat[:, self.slots] = np.add.reduceat(weights[:, self.gene_order], self.slot_starts, axis=1)
+        if self.shared_slots:
+            flat[:, self.slots] = np.add.reduceat(
+                weights[:, self.gene_order], self.slot_starts, axis=1
+            )
+        else:
+            flat[:, self.slots] = weights[:, self.gene_order]
         rows = flat[:, : nh * nc].reshape(lam, nh, nc)
         if self.fold_order or self.fold_nonlinear:
             # links[:, r, i]: weight with which row r reads identity row nl + i. Fold each
@@ -126,8 +134,7 @@ class Network:
                 rows[:, :nl] += np.matmul(links[:, :nl], rows[:, nl:])
         if self.scaled_outputs:
             rows[:, nl : nl + self.n_outputs] *= weights[:, self.root_gene, None]
-        first = self.n_inputs + 1 + self.n_recurrent
-        rows[:, np.arange(nh), np.arange(first, first + nh)] = 1.0
+        flat[:, self.unit_slots] = 1.0
         return rows
 
     def _run(self, W: ArrayLike, steps: list[InputBasis]) -> FloatArray:
@@ -146,19 +153,21 @@ class Network:
         batch, weights = weights.shape[:-1], weights.reshape(-1, self.n_weights)
         lam, n = weights.shape[0], steps[0].x.shape[0]
         rows = self.rows(weights)
-        root_weights = weights[:, self.root_gene, None]  # (lam, n_out, 1)
-        out = np.empty((lam, len(steps), self.n_outputs, n))
+        # Output-major, so each output is one contiguous (lam, N) block for the task's arithmetic.
+        out = np.empty((self.n_outputs, lam, len(steps), n))
         previous: FloatArray | None = None
         for t, basis in enumerate(steps):
-            values = self._step(rows, basis, previous, out[:, t])
+            step_out = out[:, :, t].transpose(1, 0, 2)  # (lam, n_out, N)
+            values = self._step(rows, basis, previous, step_out)
             if not self.scaled_outputs:
+                root_weights = weights[:, self.root_gene, None]  # (lam, n_out, 1)
                 roots = (
                     values[:, self.root_slice] if self.root_slice else values[:, self.root_index]
                 )
-                np.multiply(roots, root_weights, out=out[:, t])
+                np.multiply(roots, root_weights, out=step_out)
             if self.n_recurrent:
                 previous = values[:, self.recurrent_rows]
-        return np.swapaxes(out.reshape(*batch, len(steps), self.n_outputs, n), -1, -2)
+        return np.moveaxis(out.reshape(self.n_outputs, *batch, len(steps), n), 0, -1)
 
     def _step(
         self,
@@ -182,8 +191,10 @@ class Network:
         for level in self.levels:
             a, m, b = level.start, level.split, level.stop
             pre = values[:, a:b] if a == 0 else rows[:, a:b, first : first + b] @ values[:, :b]
-            activate(self.hidden_activation, pre[:, : m - a], out=values[:, a:m])
-            activate(self.output_activation, pre[:, m - a :], out=values[:, m:b])
+            if m > a:
+                activate(self.hidden_activation, pre[:, : m - a], out=values[:, a:m])
+            if b > m:
+                activate(self.output_activation, pre[:, m - a :], out=values[:, m:b])
         nl, b = self.n_nonlinear, self.n_nonlinear + self.n_final
         if self.scaled_outputs:
             if nl:
@@ -277,6 +288,8 @@ def compile(genome: Genome) -> Network:
         gene_order=np.asarray(genes, dtype=np.intp)[by_slot],
         slot_starts=first.astype(np.intp),
         slots=sorted_slots[first],
+        shared_slots=len(first) < len(sorted_slots),
+        unit_slots=np.arange(nh, dtype=np.intp) * (n_cols + 1) + n_in + 1 + n_rec,
         fold_order=fold_order,
         fold_nonlinear=fold_nonlinear,
         levels=tuple(levels),

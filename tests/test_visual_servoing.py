@@ -221,6 +221,22 @@ def test_a_candidate_scores_the_same_whatever_its_batch(task: VisualServoing) ->
     assert np.all(together.badness[4] > 0) and np.all(together.badness[0] == 0)
 
 
+def test_tiled_constants_are_a_bounded_cache_that_is_not_pickled(task: VisualServoing) -> None:
+    import pickle
+
+    from eant2.tasks.visual_servoing import TILE_CACHE_SIZE
+
+    rng = np.random.default_rng(6)
+    empty = len(pickle.dumps(task))
+    values = {k: task.fitness(random_moves(rng, (k,), 5.0)) for k in range(1, TILE_CACHE_SIZE + 3)}
+    assert len(task.train.__dict__["_tiles"]) == TILE_CACHE_SIZE
+    copy = pickle.loads(pickle.dumps(task))
+    assert len(pickle.dumps(task)) == empty  # the cache (MBs for big batches) stays home
+    rng = np.random.default_rng(6)
+    for k, expected in values.items():
+        np.testing.assert_array_equal(copy.fitness(random_moves(rng, (k,), 5.0)), expected)
+
+
 def test_random_and_non_finite_moves_give_finite_fitness(task: VisualServoing) -> None:
     rng = np.random.default_rng(2)
     worst = -np.sqrt(MAX_IMAGE_ERROR + MAX_BADNESS)

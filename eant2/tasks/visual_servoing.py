@@ -51,6 +51,7 @@ REACH_SCALE = 100.0  # mm beyond the workspace per unit of reach badness
 MAX_BADNESS = 10.0
 MAX_IMAGE_ERROR = 100.0  # mm^2: cap of the per-task mean squared marker error
 REACH_LIMIT = MAX_MOVE + REACH_SCALE * MAX_BADNESS  # commanded moves beyond: maximal badness
+TILE_CACHE_SIZE = 4  # batch shapes whose tiled per-task constants each task set keeps
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,6 +78,30 @@ class TaskSet:
     def n_tasks(self) -> int:
         return int(self.depths.shape[0])
 
+    def tiled(self, shape: tuple[int, ...]) -> FloatArray:
+        """``depths, centroid u, v, teach_centroid u, v, teach_scale`` tiled to ``(6, *shape)``.
+
+        numpy's same-shape contiguous loops run ~1.5x faster here than broadcasting a (N,) row
+        over a batch, and the fast path does six such operations per call, on batches of one
+        shape (a CMA-ES run's). Read-only; the last ``TILE_CACHE_SIZE`` shapes are kept (not
+        pickled: the cache is rebuilt where the task is used).
+        """
+        cache: dict[tuple[int, ...], FloatArray] = self.__dict__.setdefault("_tiles", {})
+        tiles = cache.get(shape)
+        if tiles is None:
+            rows = (self.depths, *self.centroid, *self.teach_centroid, self.teach_scale)
+            tiles = np.empty((len(rows), *shape))
+            for tile, row in zip(tiles, rows, strict=True):
+                tile[...] = row
+            tiles.flags.writeable = False
+            while len(cache) >= TILE_CACHE_SIZE:
+                cache.pop(next(iter(cache)), None)
+            cache[shape] = tiles
+        return tiles
+
+    def __getstate__(self) -> dict[str, object]:
+        return {k: v for k, v in self.__dict__.items() if k != "_tiles"}
+
 
 @dataclasses.dataclass(frozen=True)
 class Outcome:
@@ -89,6 +114,12 @@ class Outcome:
     def fitness(self) -> FloatArray:
         """Eq. (1): (...)."""
         return -np.sqrt(np.mean(self.image_error + self.badness, axis=-1))
+
+
+def _fitness(outcome: Outcome) -> FloatArray:
+    """``outcome.fitness``, summing into ``outcome.image_error`` (for an outcome nobody keeps)."""
+    total = np.add(outcome.image_error, outcome.badness, out=outcome.image_error)
+    return -np.sqrt(np.mean(total, axis=-1))
 
 
 def _task_set(arrays: dict[str, NDArray[np.generic]], start_key: str, pairing_key: str) -> TaskSet:
@@ -205,11 +236,11 @@ class VisualServoing:
 
     def fitness(self, moves: FloatArray) -> FloatArray:
         """Eq. (1) on the training tasks: moves (..., N, 3) -> (...), in [-sqrt(caps), 0]."""
-        return self.evaluate(moves).fitness
+        return _fitness(self.evaluate(moves))
 
     def test_fitness(self, moves: FloatArray) -> FloatArray:
         """Eq. (1) on the test tasks: moves (..., N, 3) -> (...)."""
-        return self.evaluate(moves, test=True).fitness
+        return _fitness(self.evaluate(moves, test=True))
 
     # --- what the Image Jacobian and the reports use ------------------------------------------
     @property
@@ -280,19 +311,20 @@ class VisualServoing:
                 badness[...] = 0.0
         else:
             badness = np.zeros(dz.shape)
-        scale = np.subtract(s.depths, dz)
+        depths, cx, cy, tcx, tcy, teach_scale = s.tiled(dz.shape)
+        scale = np.subtract(depths, dz)
         np.divide(self.focal_length, scale, out=scale)  # f / Z' after the move
-        cu = np.subtract(s.centroid[0], dx)
+        cu = np.subtract(cx, dx)
         cu *= scale
-        cv = np.subtract(s.centroid[1], dy)
+        cv = np.subtract(cy, dy)
         cv *= scale
         # Eq. (1), inner term, as centroid error plus scale error (module docstring).
-        error = np.subtract(s.teach_centroid[0], cu)
+        error = np.subtract(tcx, cu)
         error *= error
-        term = np.subtract(s.teach_centroid[1], cv)
+        term = np.subtract(tcy, cv)
         term *= term
         error += term
-        np.subtract(s.teach_scale, scale, out=term)
+        np.subtract(teach_scale, scale, out=term)
         term *= term
         term *= self.spread
         error += term

@@ -4,8 +4,9 @@ Fitness evaluations per second for an 83-weight genome (the paper's mean size at
 grown from the minimal network by mutation and given random weights, all side by side in one
 process, one BLAS thread, each including the simulation step ``task.fitness``:
 
-- ``batched``: ``compile(genome).forward(W, X)`` on batches of 17 weight vectors (CMA-ES's
-  4 + 3 ln 83 candidates) times all 1023 training tasks, then ``task.fitness``;
+- ``batched``: ``compile(genome).forward(W, input_basis(X))`` (inputs prepared once, as
+  ``eant2.exploration.optimise`` does) on batches of 17 weight vectors (CMA-ES's 4 + 3 ln 83
+  candidates) times all 1023 training tasks, then ``task.fitness``;
 - ``reference``: ``reference_forward`` (the stack interpreter), one candidate at a time;
 - ``neat_python``: ``neat.nn.FeedForwardNetwork.activate`` per sample on a neat-python genome of
   similar size (6 hidden nodes, ``full_nodirect``: 78 connections + 9 biases), then the same
@@ -27,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from eant2.genome import Genome, minimal
+from eant2.inputs import input_basis
 from eant2.mutation import mutate
 from eant2.network import compile, reference_forward
 from eant2.tasks.visual_servoing import load_task
@@ -132,38 +134,52 @@ def _neat_network() -> tuple[Any, dict[str, int]]:
 
 
 def _timed(
-    call: Callable[[], object], evals: int, min_seconds: float, repeats: int
-) -> dict[str, float]:
-    """Best-of-``repeats`` time per call; each repeat lasts at least ``min_seconds``."""
-    call()
-    start = time.perf_counter()
-    call()
-    number = max(1, int(min_seconds / max(time.perf_counter() - start, 1e-9)))
-    best_cpu, best_wall = np.inf, np.inf
+    calls: dict[str, tuple[Callable[[], object], int]], min_seconds: float, repeats: int
+) -> dict[str, dict[str, float]]:
+    """Best-of-``repeats`` time per call of each ``name: (call, evaluations per call)``.
+
+    The repeats are interleaved (one of each call in turn, ``repeats`` times), so a burst of
+    load from the machine's other users hits every figure alike and the ratios between them,
+    taken from the best repeats, are measured side by side. Each repeat lasts about
+    ``min_seconds``.
+    """
+    number = {}
+    for name, (call, _) in calls.items():
+        call()
+        start = time.perf_counter()
+        call()
+        number[name] = max(1, int(min_seconds / max(time.perf_counter() - start, 1e-9)))
+    best_cpu = dict.fromkeys(calls, np.inf)
+    best_wall = dict.fromkeys(calls, np.inf)
     for _ in range(repeats):
-        cpu, wall = time.process_time(), time.perf_counter()
-        for _ in range(number):
-            call()
-        best_cpu = min(best_cpu, (time.process_time() - cpu) / number)
-        best_wall = min(best_wall, (time.perf_counter() - wall) / number)
+        for name, (call, _) in calls.items():
+            cpu, wall = time.process_time(), time.perf_counter()
+            for _ in range(number[name]):
+                call()
+            best_cpu[name] = min(best_cpu[name], (time.process_time() - cpu) / number[name])
+            best_wall[name] = min(best_wall[name], (time.perf_counter() - wall) / number[name])
     return {
-        "evals_per_s": evals / best_cpu,
-        "us_per_eval": 1e6 * best_cpu / evals,
-        "wall_evals_per_s": evals / best_wall,
-        "calls_per_repeat": number,
-        "evals_per_call": evals,
+        name: {
+            "evals_per_s": evals / best_cpu[name],
+            "us_per_eval": 1e6 * best_cpu[name] / evals,
+            "wall_evals_per_s": evals / best_wall[name],
+            "calls_per_repeat": number[name],
+            "evals_per_call": evals,
+        }
+        for name, (_, evals) in calls.items()
     }
 
 
 def run(quick: bool) -> dict[str, Any]:
     """Figures of the three evaluators, side by side (module docstring)."""
-    min_seconds, repeats = (0.05, 2) if quick else (0.3, 7)
+    min_seconds, repeats = (0.05, 2) if quick else (0.1, 25)
     load_before = os.getloadavg()[0]
     task = load_task()
     X = task.inputs
     genome = grown_genome()
     W = genome.weights + np.random.default_rng(1).normal(0.0, 0.5, size=(LAM, SIZE))
     net = compile(genome)
+    basis = input_basis(X)
     moves = net.forward(W, X)
     expected = np.stack([reference_forward(genome.with_weights(w), X) for w in W])
     if not np.allclose(moves, expected, rtol=1e-10, atol=1e-10):  # never time a wrong path
@@ -174,18 +190,21 @@ def run(quick: bool) -> dict[str, Any]:
     def neat_fitness() -> object:
         return task.fitness(np.array([neat_net.activate(x) for x in samples]))
 
-    figures = {
-        "batched": _timed(lambda: task.fitness(net.forward(W, X)), LAM, min_seconds, repeats),
-        "batched_network_only": _timed(lambda: net.forward(W, X), LAM, min_seconds, repeats),
-        "task_fitness_only": _timed(lambda: task.fitness(moves), LAM, min_seconds, repeats),
-        "reference": _timed(
-            lambda: [task.fitness(reference_forward(genome.with_weights(w), X)) for w in W],
-            LAM,
-            min_seconds,
-            repeats,
-        ),
-        "neat_python": _timed(neat_fitness, 1, min_seconds, repeats),
-    }
+    def reference() -> object:
+        return [task.fitness(reference_forward(genome.with_weights(w), X)) for w in W]
+
+    figures = _timed(
+        {
+            # As eant2.exploration.optimise evaluates: inputs prepared once per CMA-ES run.
+            "batched": (lambda: task.fitness(net.forward(W, basis)), LAM),
+            "batched_network_only": (lambda: net.forward(W, basis), LAM),
+            "task_fitness_only": (lambda: task.fitness(moves), LAM),
+            "reference": (reference, LAM),
+            "neat_python": (neat_fitness, 1),
+        },
+        min_seconds,
+        repeats,
+    )
     batched = figures["batched"]["evals_per_s"]
     return {
         "genome": {
@@ -196,7 +215,7 @@ def run(quick: bool) -> dict[str, Any]:
         "neat_genome": neat_size,
         "lam": LAM,
         "n_tasks": int(X.shape[0]),
-        "timing": f"best of {repeats} repeats, process CPU time, one BLAS thread",
+        "timing": f"best of {repeats} interleaved repeats, process CPU time, one BLAS thread",
         "load_average_1min": [load_before, os.getloadavg()[0]],  # others share the 2 cores
         **figures,
         "speedup_vs_neat_python": batched / figures["neat_python"]["evals_per_s"],
