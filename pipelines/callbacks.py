@@ -6,6 +6,9 @@ SQLite store, opens the sweep's parent run and writes its id to ``<sweep dir>/ml
 (every job reads it there and tags its run ``mlflow.parentRunId``: this works for any launcher,
 basic, joblib or a cluster's). It also sets one BLAS thread for the jobs' processes.
 ``on_multirun_end`` ends the parent run: FINISHED when every child finished, else FAILED.
+Hydra skips ``on_multirun_end`` when a job fails (its sweeper re-raises the job's error after the
+batch) or a signal stops the sweep; ``pipelines.run.main`` then calls ``end_open_parent``, so
+the parent never stays RUNNING: FAILED, or KILLED for a signal.
 
 Configured in ``conf/config.yaml``: ``hydra.callbacks.tracking._target_``.
 """
@@ -63,11 +66,36 @@ class TrackingCallback(Callback):
             run_id = run.info.run_id
             path.write_text(json.dumps({"run_id": run_id, "tracking_uri": tracking.uri}) + "\n")
         log.info("sweep parent run %s in %s (%s)", run_id, tracking.experiment_name, tracking.uri)
+        _OPEN.append(config)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        path = _sweep_dir(config) / PARENT_FILE
-        if not path.is_file():
-            return
+        _OPEN.clear()
+        _end_parent(config, None)
+
+
+#: The configs of sweeps whose parent this process opened and has not ended (at most one).
+_OPEN: list[DictConfig] = []
+
+
+def end_open_parent(status: str) -> None:
+    """End the parent run of a sweep that stopped early with ``status`` (FAILED, KILLED).
+
+    For the launching process when Hydra did not reach ``on_multirun_end``; a no-op if no sweep
+    is open. A store that can not be reached is logged, not raised: the sweep's own error is the
+    one to report.
+    """
+    while _OPEN:
+        config = _OPEN.pop()
+        try:
+            _end_parent(config, status)
+        except Exception as exc:  # never mask the error that ended the sweep
+            log.warning("could not end the sweep's parent run: %s", exc)
+
+
+def _end_parent(config: DictConfig, status: str | None) -> None:
+    """Mark the sweep's parent run ``status``, or (None) by its children: FINISHED if all are."""
+    path = _sweep_dir(config) / PARENT_FILE
+    if path.is_file():
         tracking = config.tracking
         retry = Retry(tracking.retries, tracking.retry_seconds)
         client, _ = prepare_store(
@@ -79,7 +107,9 @@ class TrackingCallback(Callback):
             lambda: client.search_runs(experiments, f"tags.mlflow.parentRunId = '{run_id}'"),
             "listing the children",
         )
-        done = all(child.info.status == "FINISHED" for child in children)
-        status = "FINISHED" if children and done else "FAILED"
-        retry(lambda: client.set_terminated(run_id, status), "ending the parent")
-        log.info("sweep parent run %s %s (%d children)", run_id, status, len(children))
+        if status is None:
+            done = all(child.info.status == "FINISHED" for child in children)
+            status = "FINISHED" if children and done else "FAILED"
+        end = status
+        retry(lambda: client.set_terminated(run_id, end), "ending the parent")
+        log.info("sweep parent run %s %s (%d children)", run_id, end, len(children))

@@ -24,7 +24,7 @@ from threadpoolctl import threadpool_limits
 
 from eant2.checkpoint import CheckpointError, fingerprint
 from eant2.protocol import Task, load_all
-from pipelines import cli
+from pipelines import callbacks, cli
 from pipelines.config import (
     CONF_DIR,
     ConfigError,
@@ -123,12 +123,25 @@ def _hydra_main(cfg: DictConfig) -> str:
 
 
 def main() -> None:
-    """Check the command line (one line and status 2 on a bad override), then run Hydra."""
+    """Check the command line (one line and status 2 on a bad override), then run Hydra.
+
+    A sweep that stops early (a failed job: Hydra exits 1 after the batch; a job's one-line
+    error; a signal: 128 + its number) ends its parent run FAILED or KILLED on the way out.
+    """
     try:
         cli.check(sys.argv[1:], REGISTRY)
     except ConfigError as exc:
         cli.fail(str(exc))
-    _hydra_main()
+    try:
+        _hydra_main()
+    except KeyboardInterrupt:
+        callbacks.end_open_parent("KILLED")
+        raise
+    except SystemExit as exc:
+        if exc.code not in (0, None):
+            signalled = isinstance(exc.code, int) and exc.code > 128
+            callbacks.end_open_parent("KILLED" if signalled else "FAILED")
+        raise
 
 
 if __name__ == "__main__":

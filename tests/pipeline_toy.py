@@ -31,6 +31,7 @@ class ToyParams:
     scale: float = 1.0
     population_size: int = 4
     sleep_seconds: float = 0.0
+    fail_at: int = -1  # raise in this generation (a job that fails mid-sweep)
 
     def __post_init__(self) -> None:
         if not self.scale > 0:
@@ -48,6 +49,8 @@ class Toy:
     def step(self, state):
         k, rng = state
         time.sleep(self.params.sleep_seconds)
+        if k == self.params.fail_at:
+            raise RuntimeError(f"toy: failing in generation {k} as asked")
         rng = copy.deepcopy(rng)  # the state is immutable: never advance the caller's Generator
         noise = float(rng.normal())
         best = -self.params.scale / (k + 1) - 0.01 * abs(noise)
@@ -74,9 +77,9 @@ def load_task(path=None):
     return ToyTask()
 '''
 
-TOY_YAML = "name: toy\ngenerations: 3\nscale: 1.0\npopulation_size: 4\n"
-
-TOY_YAML = "name: toy\ngenerations: 3\nscale: 1.0\npopulation_size: 4\nsleep_seconds: 0.0\n"
+TOY_YAML = (
+    "name: toy\ngenerations: 3\nscale: 1.0\npopulation_size: 4\nsleep_seconds: 0.0\nfail_at: -1\n"
+)
 
 
 def toy_search_path(root: Path, register_in: Registry | None = None) -> list[str]:

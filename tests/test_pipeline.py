@@ -89,6 +89,36 @@ def test_basic_sweep_makes_children_of_one_parent(tmp_path: Path) -> None:
     assert len(finals) == 3
 
 
+def test_a_failed_job_fails_the_sweep_parent_and_the_others_still_run(tmp_path: Path) -> None:
+    # Hydra never calls on_multirun_end when a job fails; the parent must not stay RUNNING.
+    result = run_cli(tmp_path, "-m", "algorithm.fail_at=1,-1", "algorithm.generations=3")
+    assert result.returncode == 1, result.stderr
+    assert "toy: failing in generation 1 as asked" in result.stderr
+    runs = _runs(_client(tmp_path))
+    (parent,) = [r for r in runs if "mlflow.parentRunId" not in r.data.tags]
+    assert parent.info.status == "FAILED"
+    statuses = {r.data.params["algorithm.fail_at"]: r.info.status for r in runs if r != parent}
+    assert statuses == {"1": "FAILED", "-1": "FINISHED"}  # the job after the failure ran
+
+
+@pytest.mark.slow
+def test_an_interrupted_sweep_ends_its_parent_killed(tmp_path: Path) -> None:
+    sweep = tmp_path / "sweep"
+    argv, env = toy_command(tmp_path, "-m", "seed=0,1", f"hydra.sweep.dir={sweep}", *COMMON[1:])
+    process = subprocess.Popen(argv, cwd=tmp_path, env=env, text=True, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 90
+    while not (first := sorted(sweep.glob("*seed=0*"))) and time.monotonic() < deadline:
+        time.sleep(0.05)  # the job directory is named by its overrides
+    _wait_for_checkpoint(first[0], 2, process)
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 128 + signal.SIGTERM, stderr
+    runs = _runs(_client(tmp_path))
+    (parent,) = [r for r in runs if "mlflow.parentRunId" not in r.data.tags]
+    assert parent.info.status == "KILLED"
+    assert [r.info.status for r in runs if r != parent] == ["KILLED"]  # seed 1 never started
+
+
 def _wait_for_checkpoint(run_dir: Path, generation: int, process: subprocess.Popen[str]) -> None:
     from eant2.checkpoint import read_header
 
