@@ -123,7 +123,7 @@ class Network:
             )
         else:
             flat[:, self.slots] = weights[:, self.gene_order]
-        rows = flat[:, : nh * nc].reshape(lam, nh, nc)
+        rows = np.reshape(flat[:, : nh * nc], (lam, nh, nc), copy=False)  # a view of flat
         if self.fold_order or self.fold_nonlinear:
             # links[:, r, i]: weight with which row r reads identity row nl + i. Fold each
             # identity row into its readers, identity readers in topological order first.

@@ -94,8 +94,8 @@ class TaskSet:
             for tile, row in zip(tiles, rows, strict=True):
                 tile[...] = row
             tiles.flags.writeable = False
-            while len(cache) >= TILE_CACHE_SIZE:
-                cache.pop(next(iter(cache)), None)
+            for oldest in list(cache)[: max(0, len(cache) + 1 - TILE_CACHE_SIZE)]:
+                cache.pop(oldest, None)  # list(): safe if another thread changes the cache
             cache[shape] = tiles
         return tiles
 
@@ -354,7 +354,7 @@ class VisualServoing:
         ``|centre| + scale * max|level|`` is inside the sensor are skipped: rounding is monotone,
         so there every ``|centre + scale * level| - half`` is <= 0 and its term exactly 0.
         """
-        flat = badness.reshape(-1)  # a view: badness is a new contiguous array
+        flat = np.reshape(badness, -1, copy=False)  # a view (a new contiguous array) or raise
         for centre, levels, counts, extent, half in (
             (cu, self.u_levels, self.u_counts, self.u_extent, self.sensor[0] / 2.0),
             (cv, self.v_levels, self.v_counts, self.v_extent, self.sensor[1] / 2.0),
