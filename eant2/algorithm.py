@@ -94,6 +94,7 @@ class EANT2Params:
     n_workers: int = 2
     ray_address: str | None = None
     max_job_retries: int = 2
+    job_timeout_seconds: float | None = None  # processes executor: a job still running is hung
 
     def __post_init__(self) -> None:
         for name, low in (
@@ -123,6 +124,13 @@ class EANT2Params:
         for name in ("hidden_activation", "output_activation"):
             _check_choice(name, getattr(self, name), ACTIVATIONS)
         _check_choice("executor", self.executor, EXECUTORS)
+        if self.job_timeout_seconds is not None:
+            _check_number("job_timeout_seconds", self.job_timeout_seconds, positive=True)
+            if self.executor != "processes":
+                raise ValueError(
+                    "EANT2Params.job_timeout_seconds applies to executor=processes only, "
+                    f"got executor={self.executor!r}"
+                )
         if self.ray_address is not None and not isinstance(self.ray_address, str):
             raise ValueError(
                 f"EANT2Params.ray_address must be None or a string, got {self.ray_address!r}"
@@ -278,6 +286,7 @@ class EANT2:
                 ray_address=self.params.ray_address,
                 max_retries=self.params.max_job_retries,
                 describe=OptimiseJob.describe,
+                job_timeout=self.params.job_timeout_seconds,
             )
             self._executor, self._executor_task = executor, task
             self._finalizer = weakref.finalize(self, executor.close)

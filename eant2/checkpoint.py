@@ -32,7 +32,7 @@ import json
 import os
 import pickle
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -211,10 +211,11 @@ class _RestrictedUnpickler(pickle.Unpickler):
 def load_checkpoint(
     path: str | os.PathLike[str],
     expected_algorithm: str | None = None,
-    expected_fingerprint: str | None = None,
+    expected_fingerprint: str | Sequence[str] | None = None,
 ) -> tuple[Any, dict[str, Any]]:
     """Verify and load a checkpoint: ``(state, meta)``.
 
+    ``expected_fingerprint``: the one accepted, or several (the first is this run's own).
     Raises ``CheckpointError`` when the file is missing, foreign (another algorithm or
     fingerprint than expected), truncated, corrupt, or names a global outside the allow-list.
     """
@@ -225,10 +226,13 @@ def load_checkpoint(
             f"checkpoint {target}: written by algorithm {header.algorithm!r}, expected "
             f"{expected_algorithm!r}"
         )
-    if expected_fingerprint is not None and header.fingerprint != expected_fingerprint:
+    accepted = (
+        (expected_fingerprint,) if isinstance(expected_fingerprint, str) else expected_fingerprint
+    )
+    if accepted is not None and header.fingerprint not in accepted:
         raise CheckpointError(
             f"checkpoint {target}: configuration fingerprint {header.fingerprint!r} does not "
-            f"match this run's {expected_fingerprint!r} (another configuration or seed)"
+            f"match this run's {accepted[0]!r} (another configuration or seed)"
         )
     try:
         state = _RestrictedUnpickler(io.BytesIO(payload)).load()

@@ -15,7 +15,9 @@ and reused across generations:
   breaks) costs the in-flight jobs one attempt: the pool is recreated and unfinished jobs are
   resubmitted; a job that exceeds ``max_retries`` fails the run with ``WorkerFaultError``
   naming the job. An exception raised *by* a job is a bug, not a fault: it fails at once
-  (``JobError``).
+  (``JobError``). With ``job_timeout`` (seconds), a job still running after that long is taken
+  for hung: the workers are killed, the job counts an attempt as if its worker had died, and
+  the jobs in flight beside it are re-run at no cost to them.
 - ``ray``: a Ray cluster, connected by address (``"auto"`` for one started with ``ray start``)
   or started locally with ``num_cpus = n_workers``. The context is put into the object store
   once and cached per worker; Ray retries tasks whose worker died (``max_retries``). Ray is an
@@ -29,7 +31,9 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import multiprocessing
+import os
 import signal
+import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from concurrent.futures.process import BrokenProcessPool
@@ -132,11 +136,14 @@ class ProcessExecutor(Generic[C, J, R]):
         max_retries: int = 2,
         describe: Callable[[J], str] = repr,
         start_method: str = "forkserver",
+        job_timeout: float | None = None,
     ) -> None:
         if n_workers < 1:
             raise ValueError(f"n_workers must be >= 1, got {n_workers}")
+        if job_timeout is not None and not job_timeout > 0:
+            raise ValueError(f"job_timeout must be None or > 0 seconds, got {job_timeout!r}")
         self._fn, self._context, self._describe = fn, context, describe
-        self.n_workers, self.max_retries = n_workers, max_retries
+        self.n_workers, self.max_retries, self.job_timeout = n_workers, max_retries, job_timeout
         self._mp = process_context(start_method)
         self._pool: cf.ProcessPoolExecutor | None = None
         #: How often the pool was recreated after a worker died.
@@ -164,6 +171,14 @@ class ProcessExecutor(Generic[C, J, R]):
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
 
+    def _kill_workers(self) -> None:
+        """SIGKILL every worker (a hung job can not be stopped any other way): the pool breaks."""
+        for pid in self.worker_pids():
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:  # it ended by itself meanwhile
+                pass
+
     def map(self, jobs: Sequence[J]) -> list[R]:
         """Run ``jobs``; results in job order.
 
@@ -176,18 +191,42 @@ class ProcessExecutor(Generic[C, J, R]):
         attempts = [0] * len(jobs)
         todo = deque(range(len(jobs)))
         running: dict[cf.Future[R], int] = {}
+        started: dict[cf.Future[R], float] = {}
         suspects: set[int] = set()
+        hung: set[int] = set()  # jobs whose attempts so far ended by timeout
 
         def lost(index: int) -> None:
             """The worker running job ``index`` (alone) died: count an attempt, queue it again."""
             attempts[index] += 1
             if attempts[index] > self.max_retries:
                 self._discard_pool()
+                what = (
+                    f"did not finish within job_timeout={self.job_timeout} s"
+                    if index in hung
+                    else "its worker process died"
+                )
                 raise WorkerFaultError(
-                    f"{self._describe(jobs[index])}: its worker process died "
-                    f"{attempts[index]} times (max_retries={self.max_retries}); giving up"
+                    f"{self._describe(jobs[index])}: {what} {attempts[index]} times "
+                    f"(max_retries={self.max_retries}); giving up"
                 )
             todo.appendleft(index)
+
+        def wait_for_some() -> tuple[set[cf.Future[R]], list[int]]:
+            """Finished futures, or (after a timeout) the overdue jobs, whose workers are killed."""
+            if self.job_timeout is None:
+                done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+                return done, []
+            while True:
+                deadline = min(started[f] for f in running) + self.job_timeout
+                timeout = max(0.0, deadline - time.monotonic())
+                done, _ = cf.wait(running, timeout=timeout, return_when=cf.FIRST_COMPLETED)
+                if done:
+                    return done, []
+                now = time.monotonic()
+                overdue = [i for f, i in running.items() if now - started[f] >= self.job_timeout]
+                if overdue:
+                    self._kill_workers()
+                    return set(), overdue
 
         def may_submit() -> bool:
             if not todo or len(running) >= self.n_workers:
@@ -198,22 +237,28 @@ class ProcessExecutor(Generic[C, J, R]):
 
         while todo or running:
             broken = False
+            overdue: list[int] = []
             while may_submit() and not broken:
                 index = todo.popleft()
                 try:
-                    running[self._get_pool().submit(_run_in_worker, jobs[index])] = index
+                    future = self._get_pool().submit(_run_in_worker, jobs[index])
                 except BrokenProcessPool:  # a worker died while the pool was idle
                     broken = True
                     lost(index)
+                else:
+                    running[future], started[future] = index, time.monotonic()
             if not broken:
-                done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
-                broken = any(isinstance(f.exception(), BrokenProcessPool) for f in done)
+                done, overdue = wait_for_some()
+                broken = bool(overdue) or any(
+                    isinstance(f.exception(), BrokenProcessPool) for f in done
+                )
             if broken:  # every in-flight job fails with the pool: collect what finished
                 cf.wait(running, timeout=60.0)
                 done = set(running)
             casualties: list[int] = []
             for future in sorted(done, key=running.__getitem__):
                 index = running.pop(future)
+                started.pop(future, None)
                 exc = future.exception() if future.done() else BrokenProcessPool()
                 if exc is None:
                     results[index] = future.result()
@@ -223,7 +268,14 @@ class ProcessExecutor(Generic[C, J, R]):
                 else:
                     self._discard_pool()
                     raise JobError(f"{self._describe(jobs[index])} failed: {exc!r}") from exc
-            if len(casualties) == 1:
+            if overdue:  # the culprits are known: only they pay an attempt
+                hung.update(overdue)
+                innocent = [i for i in casualties if i not in overdue]
+                todo.extendleft(reversed(innocent))
+                for index in overdue:
+                    if index in casualties:
+                        lost(index)
+            elif len(casualties) == 1:
                 lost(casualties[0])
             else:  # culprit unknown: run each alone next
                 suspects.update(casualties)
@@ -332,12 +384,21 @@ def make_executor(
     ray_address: str | None = None,
     max_retries: int = 2,
     describe: Callable[[J], str] = repr,
+    job_timeout: float | None = None,
 ) -> Executor[J, R]:
-    """The executor named ``kind`` (one of ``EXECUTORS``) running ``fn(context, job)``."""
+    """The executor named ``kind`` (one of ``EXECUTORS``) running ``fn(context, job)``.
+
+    ``job_timeout`` is for ``processes`` only: a serial job can not be stopped from within its
+    own process, and Ray has its own limits.
+    """
+    if job_timeout is not None and kind != "processes":
+        raise ValueError(f"job_timeout applies to the processes executor only, not {kind!r}")
     if kind == "serial":
         return SerialExecutor(fn, context, describe)
     if kind == "processes":
-        return ProcessExecutor(fn, context, n_workers, max_retries, describe)
+        return ProcessExecutor(
+            fn, context, n_workers, max_retries, describe, job_timeout=job_timeout
+        )
     if kind == "ray":
         return RayExecutor(fn, context, n_workers, ray_address, max_retries, describe)
     raise ValueError(f"executor {kind!r} unknown; allowed: {', '.join(EXECUTORS)}")

@@ -168,6 +168,32 @@ def algorithm_values(cfg: DictConfig) -> dict[str, Any]:
     return {k: v for k, v in as_dict(cfg.algorithm).items() if k not in ("name", "generations")}
 
 
+#: Params that decide where and how an algorithm's jobs run, never what they compute (every
+#: executor gives identical results): not part of a run's identity, so a resumed run may change
+#: them (e.g. more workers, a job timeout).
+EXECUTION_SETTINGS = (
+    "executor",
+    "n_workers",
+    "ray_address",
+    "max_job_retries",
+    "job_timeout_seconds",
+)
+
+
+def run_identities(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
+    """What identifies ``cfg``'s run for its checkpoint: ``(identity, legacy identity)``.
+
+    The identity leaves out ``EXECUTION_SETTINGS``; the legacy one is what checkpoints written
+    before that rule were fingerprinted with (all params, ``job_timeout_seconds`` did not exist),
+    so they still resume.
+    """
+    values = algorithm_values(cfg)
+    common = {"seed": cfg.seed, "task": dict(cfg.task)}
+    identity = {k: v for k, v in values.items() if k not in EXECUTION_SETTINGS}
+    legacy = {k: v for k, v in values.items() if k != "job_timeout_seconds"}
+    return {"algorithm": identity, **common}, {"algorithm": legacy, **common}
+
+
 def _names(cls: Any) -> list[str]:
     return [f.name for f in dataclasses.fields(cls)]
 

@@ -56,6 +56,7 @@ class Job:
     progress_seconds: float
     seed: int
     background_writer: bool = False
+    legacy_fingerprints: tuple[str, ...] = ()  # also accepted when resuming (older checkpoints)
 
 
 def _encode(points: list[Point]) -> list[list[Any]]:
@@ -144,7 +145,8 @@ def start_state(
     """``(state, next generation, wall time so far)``: from the checkpoint if there is one."""
     path = job.run_dir / CHECKPOINT
     if path.is_file():
-        state, meta = load_checkpoint(path, job.algorithm_name, job.fingerprint)
+        accepted = (job.fingerprint, *job.legacy_fingerprints)
+        state, meta = load_checkpoint(path, job.algorithm_name, accepted)
         logger.extend(_decode(meta["pending"]))
         log.info("resuming from %s at generation %d", path, meta["next_generation"])
         return state, int(meta["next_generation"]), float(meta["wall_time_s"])

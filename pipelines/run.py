@@ -28,10 +28,10 @@ from pipelines import callbacks, cli
 from pipelines.config import (
     CONF_DIR,
     ConfigError,
-    algorithm_values,
     as_dict,
     background_writer,
     register_schemas,
+    run_identities,
     validate,
 )
 from pipelines.signals import Interrupted
@@ -91,12 +91,13 @@ def run(cfg: DictConfig) -> str:
         run_id = tracking.create_run(client, experiment_id, tags, parent, as_dict(cfg), retry)
         loop.write_run_id(run_dir, run_id, cfg.tracking.uri)
     log.info("MLflow run %s (%s) -> %s", run_id, cfg.tracking.uri, run_dir)
-    identity = {"algorithm": algorithm_values(cfg), "seed": cfg.seed, "task": dict(cfg.task)}
+    identity, legacy = run_identities(cfg)
     job = loop.Job(
         run_dir=run_dir,
         algorithm_name=cfg.algorithm.name,
         generations=cfg.algorithm.generations,
         fingerprint=fingerprint(identity),
+        legacy_fingerprints=(fingerprint(legacy),),
         save_seconds=cfg.save_seconds,
         progress_seconds=cfg.progress_seconds,
         seed=cfg.seed,

@@ -170,6 +170,15 @@ def test_no_code_from_the_file_runs(tmp_path: Path) -> None:
     refused(path, "is not allowed")
 
 
+def test_several_accepted_fingerprints(tmp_path: Path) -> None:
+    path = tmp_path / "state.ckpt"
+    save_checkpoint(path, {"x": 1}, META)
+    state, _ = load_checkpoint(path, expected_fingerprint=("new", "abc123"))
+    assert state == {"x": 1}
+    with pytest.raises(CheckpointError, match="does not match this run's 'new'"):
+        load_checkpoint(path, expected_fingerprint=("new", "older"))
+
+
 def test_fingerprint_ignores_key_order_and_sees_values() -> None:
     a = fingerprint({"seed": 0, "algorithm": {"population_size": 30, "sigma0": 0.5}})
     b = fingerprint({"algorithm": {"sigma0": 0.5, "population_size": 30}, "seed": 0})

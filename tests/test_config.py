@@ -24,8 +24,10 @@ from pipelines.config import (
     CONF_DIR,
     ConfigError,
     algorithm_schema,
+    algorithm_values,
     available_algorithms,
     register_schemas,
+    run_identities,
     validate,
 )
 
@@ -206,3 +208,24 @@ def test_generations_differ_per_algorithm_within_one_experiment(
 def test_tracking_server_defaults_to_loopback(registry: Registry) -> None:
     cfg = _compose([*_toy(registry), "tracking=server"])
     assert cfg.tracking.uri == "http://127.0.0.1:5000"
+
+
+def test_a_runs_identity_ignores_where_its_jobs_run_and_old_checkpoints_still_match() -> None:
+    from eant2.checkpoint import fingerprint
+
+    def identities(*overrides: str) -> tuple[str, str]:
+        identity, legacy = run_identities(_compose(["algorithm=eant2", *overrides]))
+        return fingerprint(identity), fingerprint(legacy)
+
+    base, base_legacy = identities()
+    moved, _ = identities(
+        "algorithm.executor=processes", "algorithm.n_workers=4", "algorithm.job_timeout_seconds=600"
+    )
+    assert moved == base  # resuming with more workers or a job timeout is the same run
+    assert identities("algorithm.population_size=20")[0] != base
+    assert identities("seed=1")[0] != base
+    # checkpoints written before execution settings left the identity: every param, as then
+    cfg = _compose(["algorithm=eant2"])
+    old = {k: v for k, v in algorithm_values(cfg).items() if k != "job_timeout_seconds"}
+    assert base_legacy == fingerprint({"algorithm": old, "seed": cfg.seed, "task": dict(cfg.task)})
+    assert base_legacy != base

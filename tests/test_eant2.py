@@ -87,6 +87,8 @@ def test_paper_defaults_and_registry() -> None:
         ("executor", "threads", "executor must be one of serial, processes, ray; got 'threads'"),
         ("hidden_activation", "relu", "hidden_activation must be one of identity, tanh, sigmoid"),
         ("max_job_retries", -1, "max_job_retries must be an integer >= 0"),
+        ("job_timeout_seconds", 0.0, "job_timeout_seconds must be a finite number > 0"),
+        ("job_timeout_seconds", 60.0, "applies to executor=processes only, got executor='serial'"),
     ],
 )
 def test_bad_params_name_the_field(field: str, value: Any, match: str) -> None:

@@ -204,3 +204,48 @@ def test_process_pools_start_inside_a_joblib_worker(start_method: str) -> None:
     for before, results in done:
         assert before == "loky"  # the trap: a child would try to restore this start method
         assert results == [affine(CONTEXT, 1), affine(CONTEXT, 2)]
+
+
+def hang_on_three(context: Path, job: int) -> int:
+    """Job 3 hangs on its first ``context / 'hangs'`` attempts (a marker file per attempt)."""
+    if job == 3:
+        marker = context / f"attempt-{len(list(context.glob('attempt-*')))}"
+        marker.touch()
+        if len(list(context.glob("attempt-*"))) <= int((context / "hangs").read_text()):
+            time.sleep(3600)
+    time.sleep(0.3)
+    return job
+
+
+@pytest.mark.parametrize("hangs", [1, 5])
+def test_a_hung_job_is_killed_after_its_timeout_and_retried(tmp_path: Path, hangs: int) -> None:
+    (tmp_path / "hangs").write_text(str(hangs))
+    executor = ProcessExecutor(
+        hang_on_three,
+        tmp_path,
+        n_workers=2,
+        max_retries=1,
+        job_timeout=2.0,
+        describe=lambda j: f"job {j}",
+    )
+    started = time.monotonic()
+    try:
+        if hangs == 1:  # hangs once, then finishes: the run goes on, nobody else pays
+            assert executor.map(list(range(6))) == list(range(6))
+            assert executor.restarts == 1
+        else:  # hangs every time: named after max_retries + 1 timeouts
+            with pytest.raises(
+                WorkerFaultError, match=r"^job 3: did not finish within job_timeout=2.0 s 2 times"
+            ):
+                executor.map(list(range(6)))
+        assert executor.map([7, 8]) == [7, 8]  # usable afterwards
+    finally:
+        executor.close()
+    assert time.monotonic() - started < 30
+
+
+def test_a_job_timeout_is_refused_where_it_can_not_act() -> None:
+    with pytest.raises(ValueError, match="job_timeout applies to the processes executor only"):
+        make_executor("serial", affine, CONTEXT, job_timeout=5.0)
+    with pytest.raises(ValueError, match="job_timeout must be None or > 0 seconds"):
+        ProcessExecutor(affine, CONTEXT, n_workers=1, job_timeout=0.0)

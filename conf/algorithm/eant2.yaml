@@ -35,3 +35,6 @@ n_workers: 2
 ray_address: null
 # a job whose worker process dies is retried this many times, then the run fails
 max_job_retries: 2
+# processes executor: a CMA-ES job still running after this many seconds (worker start-up
+# included) is taken for hung, its workers killed and the job retried as above; null = no limit
+job_timeout_seconds: null
