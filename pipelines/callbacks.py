@@ -107,9 +107,7 @@ def _end_parent(config: DictConfig, status: str | None) -> None:
             lambda: client.search_runs(experiments, f"tags.mlflow.parentRunId = '{run_id}'"),
             "listing the children",
         )
-        if status is None:
-            done = all(child.info.status == "FINISHED" for child in children)
-            status = "FINISHED" if children and done else "FAILED"
-        end = status
+        done = bool(children) and all(child.info.status == "FINISHED" for child in children)
+        end = status or ("FINISHED" if done else "FAILED")
         retry(lambda: client.set_terminated(run_id, end), "ending the parent")
         log.info("sweep parent run %s %s (%d children)", run_id, end, len(children))
