@@ -11,40 +11,9 @@ from typing import Any
 
 import numpy as np
 import pytest
+from genomes import JUMPER_FIRST, genome_from
 
 from eant2.genome import Genome, minimal
-
-
-def genome_from(n_inputs: int, n_outputs: int, genes: list[tuple[Any, ...]]) -> Genome:
-    """Build from (kind, id, weight[, arity]) tuples; bias genes are ("bias", weight)."""
-    out: list[dict[str, Any]] = []
-    for gene in genes:
-        if gene[0] == "bias":
-            out.append({"kind": "bias", "weight": gene[1]})
-        elif gene[0] == "neuron":
-            out.append({"kind": "neuron", "id": gene[1], "weight": gene[2], "arity": gene[3]})
-        else:
-            out.append({"kind": gene[0], "id": gene[1], "weight": gene[2]})
-    return Genome.from_dict(
-        {
-            "n_inputs": n_inputs,
-            "n_outputs": n_outputs,
-            "activation": {"hidden": "tanh", "output": "identity"},
-            "genes": out,
-        }
-    )
-
-
-# Output 0 reads hidden neuron 5 through a forward jumper placed before neuron 5's own gene.
-JUMPER_FIRST = [
-    ("neuron", 0, 1.0, 2),
-    ("forward", 5, 0.5, None),
-    ("input", 0, 2.0, None),
-    ("neuron", 1, 1.0, 1),
-    ("neuron", 5, -1.0, 2),
-    ("input", 1, 1.5, None),
-    ("bias", 0.25),
-]
 
 
 def test_minimal_connects_every_output_to_every_input_and_computes_zero() -> None:

@@ -5,10 +5,10 @@ from __future__ import annotations
 import math
 import pickle
 import warnings
-from typing import Any
 
 import numpy as np
 import pytest
+from genomes import JUMPER_FIRST, genome_from
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -18,30 +18,6 @@ from eant2.inputs import input_basis
 from eant2.mutation import MutationParams, mutate
 from eant2.network import compile, reference_forward, reference_sequence
 
-
-def genome_from(n_inputs: int, n_outputs: int, genes: list[tuple[Any, ...]]) -> Genome:
-    """(kind, id, weight, arity) tuples -> a tanh-hidden, identity-output genome."""
-    keys = ("kind", "id", "weight", "arity")
-    return Genome.from_dict(
-        {
-            "n_inputs": n_inputs,
-            "n_outputs": n_outputs,
-            "activation": {"hidden": "tanh", "output": "identity"},
-            "genes": [{k: v for k, v in zip(keys, g, strict=True) if v is not None} for g in genes],
-        }
-    )
-
-
-# Output 0 reads hidden neuron 5 through a forward jumper placed before neuron 5's own gene.
-JUMPER_FIRST = [
-    ("neuron", 0, 1.0, 2),
-    ("forward", 5, 0.5, None),
-    ("input", 0, 2.0, None),
-    ("neuron", 1, 1.0, 1),
-    ("neuron", 5, -1.0, 2),
-    ("input", 1, 1.5, None),
-    ("bias", None, 0.25, None),
-]
 X2 = np.array([[0.3, -0.7], [1.0, 2.0], [-2.5, 0.0]])
 
 
