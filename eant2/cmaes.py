@@ -168,3 +168,61 @@ def maximise(
             stop_reason = "std_tol"
             break
     return CMAESResult(best_w, best_f, iterations, evaluations, stop_reason)
+
+
+@dataclasses.dataclass(frozen=True)
+class RestartsResult:
+    """The outcome of ``minimise_with_restarts``: best point ``(n,)``, its value, the effort."""
+
+    weights: FloatArray
+    fitness: float  # the objective's value at ``weights`` (minimised)
+    evaluations: int
+    restarts: int
+    stop_reason: str  # pycma's termination criteria of the last run
+
+
+def minimise_with_restarts(
+    objective: BatchFitness,
+    x0: FloatArray,
+    sigma0: float,
+    rng: np.random.Generator,
+    restarts: int = 2,
+) -> RestartsResult:
+    """Minimise ``objective`` (batch: ``(lam, n) -> (lam,)``) with pycma's ``fmin2`` and its IPOP
+    restarts (``incpopsize=2``, each from the best point so far), every run to pycma's own
+    termination criteria (``tolfun``, ``tolx``, ...). Randomness, output and files as in
+    ``maximise`` (no global RNG, silent); BIPOP is not used (it draws from ``np.random``)."""
+    start = np.array(x0, dtype=np.float64).reshape(-1)
+    if start.size < 2 or not np.all(np.isfinite(start)):
+        raise ValueError(f"start vector must be finite with >= 2 entries, got {start!r}")
+    evaluations = 0
+
+    def parallel(candidates: list[FloatArray]) -> list[float]:
+        nonlocal evaluations
+        values = np.asarray(objective(np.asarray(candidates, dtype=np.float64)), dtype=np.float64)
+        evaluations += len(candidates)
+        return list(np.where(np.isfinite(values), values, np.inf))
+
+    options = {
+        "seed": np.nan,
+        "randn": lambda *shape: rng.standard_normal(shape),
+        "CMA_mirrors": 0,
+        "verbose": -9,
+        "verb_log": 0,
+        "verb_disp": 0,
+        "verb_time": False,
+        "signals_filename": "",
+    }
+    best, es = cma.fmin2(
+        None,
+        start,
+        sigma0,
+        options,
+        restarts=restarts,
+        restart_from_best=True,
+        incpopsize=2,
+        parallel_objective=parallel,
+    )
+    weights = np.asarray(best if best is not None else start, dtype=np.float64)
+    value = float(np.asarray(objective(weights[None, :]))[0])
+    return RestartsResult(weights, value, evaluations, restarts, ",".join(sorted(es.stop())))
