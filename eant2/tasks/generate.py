@@ -95,6 +95,12 @@ class Ranges:
                 raise ValueError(f"Ranges.{name} must be in [0, 1) mm, got {getattr(self, name)}")
 
 
+#: The first calibration (three anchors; its best linear controller scores -0.217).
+V1 = Ranges()
+#: Calibrated ranges by data set name (CONVENTIONS.md).
+RANGES: dict[str, Ranges] = {"v1": V1}
+
+
 def marker_layout(ranges: Ranges) -> FloatArray:
     """Markers (4, 3) in the object frame, counter-clockwise so p1-p3 and p2-p4 are diagonals."""
     a, b = ranges.marker_half_size
