@@ -1,11 +1,19 @@
-"""The frozen visual-servoing data file: where it lives, its checksum, reading and validation.
+"""The frozen visual-servoing data files: the named data sets, their checksums, reading, validation.
 
-Arrays and conventions: ``eant2/tasks/data/CONVENTIONS.md`` (DESIGN.md, "The visual-servoing
-benchmark"). The checksum (``generate.checksum``) is over the arrays, not the zip container.
+Two data sets ship with the package (``DATASETS``; conventions and calibration of each:
+``eant2/tasks/data/CONVENTIONS.md``, DESIGN.md "The visual-servoing benchmark"):
+
+- ``v2`` (the default): calibrated to four anchors, the DAGM paper's three and CIMI08's best linear
+  controller (-0.338); ``visual_servoing_v2.npz``, its calibration record beside it;
+- ``v1``: the first calibration (three anchors; best linear controller -0.217), frozen so every v1
+  result stays reproducible; ``visual_servoing.npz``.
+
+The checksum (``generate.checksum``) is over the arrays, not the zip container.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.resources
 import zipfile
 from pathlib import Path
@@ -17,14 +25,47 @@ from eant2.tasks.generate import ARRAY_NAMES, checksum
 
 Arrays = dict[str, NDArray[np.generic]]
 
-#: Checksum of the frozen data set shipped with the package (``python -m eant2.tasks.generate``).
-EXPECTED_SHA256 = "eeb1083a32fa75a5ca61dda1f016f6033309f46895fa15b48ed61d270202d21c"
-DATA_FILE = "visual_servoing.npz"
+
+@dataclasses.dataclass(frozen=True)
+class DataSet:
+    """A frozen data set of the package: its name, file (in ``eant2/tasks/data``) and checksum."""
+
+    name: str
+    file: str
+    sha256: str
+
+    @property
+    def path(self) -> Path:
+        return Path(str(importlib.resources.files("eant2.tasks") / "data" / self.file))
+
+
+#: The shipped data sets (``python -m eant2.tasks.generate --dataset NAME`` regenerates each).
+DATASETS: dict[str, DataSet] = {
+    "v1": DataSet(
+        "v1",
+        "visual_servoing.npz",
+        "eeb1083a32fa75a5ca61dda1f016f6033309f46895fa15b48ed61d270202d21c",
+    ),
+    "v2": DataSet("v2", "visual_servoing_v2.npz", "V2_SHA256"),
+}
+DEFAULT_DATASET = "v1"
+#: Checksum of the default data set.
+EXPECTED_SHA256 = DATASETS[DEFAULT_DATASET].sha256
+
+
+def find_dataset(name: str) -> DataSet:
+    """The shipped data set ``name``; ValueError (one line) listing the names if unknown."""
+    try:
+        return DATASETS[name]
+    except KeyError:
+        raise ValueError(
+            f"unknown visual-servoing data set {name!r}; shipped: {', '.join(sorted(DATASETS))}"
+        ) from None
 
 
 def default_path() -> Path:
-    """The frozen data set inside the installed package."""
-    return Path(str(importlib.resources.files("eant2.tasks") / "data" / DATA_FILE))
+    """The default frozen data set inside the installed package."""
+    return DATASETS[DEFAULT_DATASET].path
 
 
 def read_arrays(path: Path, expected_sha256: str | None = EXPECTED_SHA256) -> Arrays:

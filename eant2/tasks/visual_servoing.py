@@ -38,11 +38,28 @@ import numpy as np
 from numpy.typing import NDArray
 
 from eant2.tasks import geometry
-from eant2.tasks.dataset import EXPECTED_SHA256, default_path, read_arrays
+from eant2.tasks.dataset import (
+    DEFAULT_DATASET,
+    EXPECTED_SHA256,
+    default_path,
+    find_dataset,
+    read_arrays,
+)
+from eant2.tasks.generate import checksum
+from eant2.tasks.taskset import TILE_CACHE_SIZE, TaskSet, task_set
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["EXPECTED_SHA256", "Outcome", "TaskSet", "VisualServoing", "default_path", "load_task"]
+__all__ = [
+    "DEFAULT_DATASET",
+    "EXPECTED_SHA256",
+    "TILE_CACHE_SIZE",
+    "Outcome",
+    "TaskSet",
+    "VisualServoing",
+    "default_path",
+    "load_task",
+]
 
 VISIBILITY_SCALE = 1.0  # mm outside the sensor for a visibility badness of 1/4 per marker
 CONTACT_SCALE = 10.0  # mm of commanded penetration per unit of contact badness
@@ -51,56 +68,6 @@ REACH_SCALE = 100.0  # mm beyond the workspace per unit of reach badness
 MAX_BADNESS = 10.0
 MAX_IMAGE_ERROR = 100.0  # mm^2: cap of the per-task mean squared marker error
 REACH_LIMIT = MAX_MOVE + REACH_SCALE * MAX_BADNESS  # commanded moves beyond: maximal badness
-TILE_CACHE_SIZE = 4  # batch shapes whose tiled per-task constants each task set keeps
-
-
-@dataclasses.dataclass(frozen=True)
-class TaskSet:
-    """One set of start poses (training or test) with everything the fitness precomputes.
-
-    features, teach_features: (N, 8); depths: (N,); inputs: (N, 10); the rest are the fast path's
-    per-task constants (module docstring): ``centroid`` (2, N) marker centroid in the camera frame
-    (u row, v row: contiguous for the in-place arithmetic), ``teach_centroid`` (2, N) its image at
-    the teach pose, ``teach_scale`` (N,) ``f / Z*``, ``travel`` (N,) depth left before contact.
-    """
-
-    features: FloatArray
-    teach_features: FloatArray
-    depths: FloatArray
-    inputs: FloatArray
-    centroid: FloatArray
-    teach_centroid: FloatArray
-    teach_scale: FloatArray
-    travel: FloatArray
-    min_travel: float  # travel.min(): no move with a smaller dz touches the object
-
-    @property
-    def n_tasks(self) -> int:
-        return int(self.depths.shape[0])
-
-    def tiled(self, shape: tuple[int, ...]) -> FloatArray:
-        """``depths, centroid u, v, teach_centroid u, v, teach_scale`` tiled to ``(6, *shape)``.
-
-        numpy's same-shape contiguous loops run ~1.5x faster here than broadcasting a (N,) row
-        over a batch, and the fast path does six such operations per call, on batches of one
-        shape (a CMA-ES run's). Read-only; the last ``TILE_CACHE_SIZE`` shapes are kept (not
-        pickled: the cache is rebuilt where the task is used).
-        """
-        cache: dict[tuple[int, ...], FloatArray] = self.__dict__.setdefault("_tiles", {})
-        tiles = cache.get(shape)
-        if tiles is None:
-            rows = (self.depths, *self.centroid, *self.teach_centroid, self.teach_scale)
-            tiles = np.empty((len(rows), *shape))
-            for tile, row in zip(tiles, rows, strict=True):
-                tile[...] = row
-            tiles.flags.writeable = False
-            for oldest in list(cache)[: max(0, len(cache) + 1 - TILE_CACHE_SIZE)]:
-                cache.pop(oldest, None)  # list(): safe if another thread changes the cache
-            cache[shape] = tiles
-        return tiles
-
-    def __getstate__(self) -> dict[str, object]:
-        return {k: v for k, v in self.__dict__.items() if k != "_tiles"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,32 +87,6 @@ def _fitness(outcome: Outcome) -> FloatArray:
     """``outcome.fitness``, summing into ``outcome.image_error`` (for an outcome nobody keeps)."""
     total = np.add(outcome.image_error, outcome.badness, out=outcome.image_error)
     return -np.sqrt(np.mean(total, axis=-1))
-
-
-def _task_set(arrays: dict[str, NDArray[np.generic]], start_key: str, pairing_key: str) -> TaskSet:
-    markers = np.asarray(arrays["markers"], dtype=np.float64)
-    f = float(arrays["focal_length"])
-    start = np.asarray(arrays[start_key], dtype=np.float64)
-    teach = np.asarray(arrays["teach_poses"], dtype=np.float64)[np.asarray(arrays[pairing_key])]
-    points = geometry.camera_points(markers, start)
-    teach_points = geometry.camera_points(markers, teach)
-    features = geometry.project(points, f)
-    teach_features = geometry.project(teach_points, f)
-    depths = points[:, 0, 2].copy()
-    travel = depths - float(arrays["contact_distance"])
-    return TaskSet(
-        features=features,
-        teach_features=teach_features,
-        depths=depths,
-        inputs=geometry.controller_inputs(features, teach_features),
-        centroid=np.ascontiguousarray(points[:, :, :2].mean(axis=1).T),
-        teach_centroid=np.ascontiguousarray(
-            (f * teach_points[:, :, :2].mean(axis=1) / teach_points[:, :1, 2]).T
-        ),
-        teach_scale=f / teach_points[:, 0, 2],
-        travel=travel,
-        min_travel=float(travel.min()),
-    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -177,6 +118,8 @@ class VisualServoing:
     v_counts: NDArray[np.int64]
     u_extent: float  # max |u_levels| (resp. v): the farthest marker from the centroid per axis
     v_extent: float
+    dataset: str = "custom"  # the shipped data set's name (``dataset.DATASETS``), else "custom"
+    sha256: str = ""  # ``generate.checksum`` of the arrays
     n_inputs: int = 10
     n_outputs: int = 3
 
@@ -189,9 +132,11 @@ class VisualServoing:
                     value.flags.writeable = False
 
     @classmethod
-    def from_arrays(cls, arrays: dict[str, NDArray[np.generic]]) -> VisualServoing:
+    def from_arrays(
+        cls, arrays: dict[str, NDArray[np.generic]], name: str = "custom"
+    ) -> VisualServoing:
         """Build the task from the arrays of ``generate.ARRAY_NAMES`` (not validated here:
-        ``dataset.read_arrays`` checks checksum and geometry)."""
+        ``dataset.read_arrays`` checks checksum and geometry); ``name``: the data set's."""
         markers = np.asarray(arrays["markers"], dtype=np.float64)
         rotation = np.asarray(arrays["teach_poses"])[0, :3, :3]
         offsets = np.ascontiguousarray(((markers - markers.mean(axis=0)) @ rotation)[:, :2])
@@ -207,8 +152,8 @@ class VisualServoing:
             test_start_poses=np.asarray(arrays["test_start_poses"], dtype=np.float64),
             pairing=np.asarray(arrays["pairing"], dtype=np.int64),
             test_pairing=np.asarray(arrays["test_pairing"], dtype=np.int64),
-            train=_task_set(arrays, "start_poses", "pairing"),
-            test=_task_set(arrays, "test_start_poses", "test_pairing"),
+            train=task_set(arrays, "start_poses", "pairing"),
+            test=task_set(arrays, "test_start_poses", "test_pairing"),
             offsets=offsets,
             spread=float(np.mean(np.sum(offsets**2, axis=-1))),
             u_levels=u_levels,
@@ -217,6 +162,8 @@ class VisualServoing:
             v_counts=v_counts.astype(np.int64),
             u_extent=float(np.abs(u_levels).max()),
             v_extent=float(np.abs(v_levels).max()),
+            dataset=name,
+            sha256=checksum(arrays),
         )
 
     # --- the Task protocol -------------------------------------------------------------------
@@ -377,46 +324,31 @@ class VisualServoing:
             flat[hits] = total
 
 
+_NAMED = "the named data set's"  # default of ``expected_sha256``
+
+
 def load_task(
-    path: Path | str | None = None, expected_sha256: str | None = EXPECTED_SHA256
+    path: Path | str | None = None,
+    expected_sha256: str | None = _NAMED,
+    *,
+    dataset: str = DEFAULT_DATASET,
 ) -> VisualServoing:
-    """Load the benchmark from the frozen npz (default: the package's copy), checksum verified.
+    """Load the benchmark from a frozen npz, checksum verified: the shipped data set
+    ``dataset`` (``dataset.DATASETS``: "v2", the default, or "v1"), or the file ``path``.
 
-    ``expected_sha256=None`` skips the checksum (for a data set regenerated with other ranges;
-    its geometry is still validated). A missing file, a file that is not the expected npz, a
-    checksum mismatch or broken geometry -> ValueError with one line naming the file.
+    ``expected_sha256`` defaults to the named data set's checksum; None skips the check (for a
+    data set regenerated with other ranges, named "custom"; its geometry is still validated). An
+    unknown name, a missing file, a file that is not the expected npz, a checksum mismatch or
+    broken geometry -> ValueError with one line naming the file.
     """
-    file = default_path() if path is None else Path(path)
-    return VisualServoing.from_arrays(read_arrays(file, expected_sha256))
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m eant2.tasks.visual_servoing --summary | --json``."""
-    import argparse
-    import json
-
-    parser = argparse.ArgumentParser(prog="python -m eant2.tasks.visual_servoing")
-    mode = parser.add_mutually_exclusive_group(required=True)
-    mode.add_argument("--summary", action="store_true", help="human-readable reference values")
-    mode.add_argument("--json", action="store_true", help="the same as JSON")
-    parser.add_argument(
-        "--data", type=Path, default=None, help="npz file (default: the frozen one)"
-    )
-    args = parser.parse_args(argv)
-    # Import by name: under ``python -m`` this file is ``__main__``, a second copy of the module.
-    from eant2.tasks import visual_servoing
-    from eant2.tasks.summary import format_summary, summarize
-
-    try:
-        figures = summarize(visual_servoing.load_task(args.data))
-    except ValueError as error:
-        parser.exit(2, f"error: {error}\n")
-    if args.json:
-        print(json.dumps(figures.to_dict(), indent=2))
-    else:
-        print(format_summary(figures))
-    return 0
+    shipped = find_dataset(dataset)
+    file = shipped.path if path is None else Path(path)
+    sha = shipped.sha256 if expected_sha256 == _NAMED else expected_sha256
+    name = shipped.name if sha == shipped.sha256 else "custom"
+    return VisualServoing.from_arrays(read_arrays(file, sha), name)
 
 
 if __name__ == "__main__":
+    from eant2.tasks.summary import main
+
     raise SystemExit(main())
