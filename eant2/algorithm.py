@@ -1,26 +1,25 @@
 """EANT2 as an ``Algorithm``: the outer loop of Fig. 1 (paper, sections 2.2 and 4.2).
 
-Generations, steps and metrics. ``init`` builds the minimal initial network (each output
-neuron on all inputs, computing the zero function) and runs **generation 0** on it:
-structural exploitation only (``cma_runs_per_child`` CMA-ES runs, the better kept). Every
-``step`` is then one exploration generation: the k-th call makes **generation k** - every
-individual spawns ``children_per_individual`` children by structural mutation, each child's
-weights are optimised by ``cma_runs_per_child`` independent CMA-ES runs started at the
-parent's weights (the better kept), and selection picks up to ``population_size`` of parents
-and children (``eant2.selection``).
+Generations, steps and metrics. ``init`` builds the run's state around the minimal initial
+network (each output neuron on all inputs, computing the zero function), not yet optimised.
+The first ``step`` makes **generation 0**: structural exploitation only of the minimal network
+(``cma_runs_per_child`` CMA-ES runs, the better kept). Every later ``step`` is one exploration
+generation: the (k+1)-th call makes **generation k** - every individual spawns
+``children_per_individual`` children by structural mutation, each child's weights are optimised
+by ``cma_runs_per_child`` independent CMA-ES runs started at the parent's weights (the better
+kept), and selection picks up to ``population_size`` of parents and children
+(``eant2.selection``).
 
-So the metrics returned by the k-th step describe the population *after k exploration
-generations*; the pipeline logs them at MLflow step k - 1 and the report's
-``generation = step + 1`` is k - the same counting as NEAT's generations and the paper's
-"after 5 generations" (Fig. 3). The paper's 15 generations are ``generations: 15``. Generation
-0 is part of ``init`` (two small CMA-ES runs), so its time is not in the pipeline's
-``wall_time_s`` and it has no metric row of its own.
+So EANT2 counts generations from 0 (``first_generation = 0``): a run of ``generations: 15``
+makes 16 steps, generations 0 to 15, and the pipeline logs generation k at MLflow step k, as
+CIMI08 Fig. 9 and PRUNE09 Fig. 8 plot it (generation 0 = the optimised minimal network, the
+best linear controller). The paper's "after 5 generations" (Fig. 3) is generation 5.
 
 Metrics (per step): ``best_fitness``, ``mean_fitness`` (population after selection),
 ``best_size`` (genes = weights), ``best_hidden`` (hidden neurons), ``test_fitness`` (of the
-best on the test start poses), ``evaluations`` (cumulative training-fitness evaluations since
-generation 0, each run's start vector included), ``cma_iterations`` (this generation, all
-runs), ``population_size`` and ``generation`` (k).
+best on the test start poses), ``evaluations`` (cumulative training-fitness evaluations from
+generation 0 on, each run's start vector included), ``cma_iterations`` (this generation, all
+runs), ``population_size`` and ``generation`` (k, from 0).
 
 Determinism: ``init`` draws the run's entropy from the given Generator once; every random
 choice afterwards comes from ``SeedSequence(entropy, spawn_key=(generation, ...))``
@@ -141,8 +140,9 @@ class EANT2Params:
 class EANT2State:
     """Everything a run needs to continue (picklable: it is the checkpoint).
 
-    ``generation`` is the number of the *next* generation (1 after ``init``);
-    ``population`` is ranked, best first; ``evaluations`` is cumulative.
+    ``generation`` is the number of the *next* generation (0 after ``init``);
+    ``population`` is ranked, best first (empty before generation 0); ``evaluations`` is
+    cumulative.
     """
 
     task: Task
@@ -186,6 +186,9 @@ def population_metrics(state: EANT2State) -> Metrics:
 class EANT2:
     """EANT2 (see the module docstring). Holds the executor, reused across generations."""
 
+    #: The first step makes generation 0 (the optimised minimal network): see the module doc.
+    first_generation = 0
+
     def __init__(self, params: EANT2Params) -> None:
         self.params = params
         self.mutation = MutationParams(
@@ -204,26 +207,32 @@ class EANT2:
     # -- the protocol -------------------------------------------------------------------------
 
     def init(self, task: Task, rng: np.random.Generator) -> EANT2State:
-        """The minimal network after generation 0 (its structural exploitation)."""
-        genome = minimal(
+        """The run's state before generation 0: its entropy, no population yet."""
+        entropy = tuple(int(x) for x in rng.integers(0, 2**32, size=4, dtype=np.uint64))
+        return EANT2State(task, entropy, 0, (), 0)
+
+    def minimal_genome(self, task: Task) -> Genome:
+        """The initial structure: each output neuron on all inputs, all weights 0."""
+        return minimal(
             task.n_inputs,
             task.n_outputs,
             hidden=self.params.hidden_activation,
             output=self.params.output_activation,
         )
-        entropy = tuple(int(x) for x in rng.integers(0, 2**32, size=4, dtype=np.uint64))
-        population, results = self._exploit(task, [genome], [], entropy, 0)
-        return EANT2State(task, entropy, 1, population, sum(r.evaluations for r in results))
 
     def step(self, state: EANT2State) -> tuple[EANT2State, Metrics]:
-        """Exploration generation ``state.generation``: mutate, exploit, select."""
+        """Generation ``state.generation``: 0 optimises the minimal network; every later one
+        mutates, exploits and selects."""
         g = state.generation
-        children = spawn_children(
-            state.population,
-            self.params.children_per_individual,
-            mutation_rng(state.entropy, g),
-            self.mutation,
-        )
+        if g == 0:
+            children: Sequence[Genome] = [self.minimal_genome(state.task)]
+        else:
+            children = spawn_children(
+                state.population,
+                self.params.children_per_individual,
+                mutation_rng(state.entropy, g),
+                self.mutation,
+            )
         population, results = self._exploit(
             state.task, children, state.population, state.entropy, g
         )
@@ -253,6 +262,8 @@ class EANT2:
         return population, results
 
     def best(self, state: EANT2State) -> GenomeController:
+        if not state.population:
+            raise ValueError("EANT2: no controller before generation 0 (call step once)")
         return GenomeController(state.population[0].genome)
 
     def controller_artifact(self, state: EANT2State) -> dict[str, Any]:

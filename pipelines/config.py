@@ -34,12 +34,15 @@ CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
 @dataclass
 class TaskConfig:
-    """``task/<name>``: the loader of the benchmark, and its data file (``None``: the packaged one).
+    """``task/<name>``: the loader of the benchmark, the shipped data set it reads (``v2``, the
+    default, or ``v1``) and optionally a data file of that data set (``None``: the packaged one).
 
-    ``_target_`` is called as ``_target_()`` or ``_target_(path)`` and returns a ``Task``.
+    ``_target_`` is called as ``_target_(dataset=...)`` or ``_target_(path, dataset=...)`` and
+    returns a ``Task``.
     """
 
     _target_: str = "eant2.tasks.visual_servoing.load_task"
+    dataset: str = "v2"
     path: str | None = None
 
 

@@ -57,6 +57,13 @@ class Job:
     seed: int
     background_writer: bool = False
     legacy_fingerprints: tuple[str, ...] = ()  # also accepted when resuming (older checkpoints)
+    first_generation: int = 1  # the generation the first step makes (the algorithm's)
+
+    @property
+    def steps(self) -> int:
+        """Steps of the run: generations ``first_generation`` .. ``generations``, each logged at
+        MLflow step ``generation - first_generation`` (EANT2: step = generation, from 0)."""
+        return self.generations + 1 - self.first_generation
 
 
 def _encode(points: list[Point]) -> list[list[Any]]:
@@ -107,27 +114,28 @@ def write_run_id(run_dir: Path, run_id: str, uri: str) -> None:
 class Progress:
     """A console line per generation, at most every ``seconds`` (always the first and last)."""
 
-    generations: int
+    steps: int
     seconds: float
     label: str = ""
     start: float = field(default_factory=time.perf_counter)
     last: float = -math.inf
-    first_generation: int = 0
+    first_step: int = 0  # of this session (after a resume: the checkpoint's)
+    first_generation: int = 1  # the generation made by step 0
 
-    def update(self, generation: int, metrics: Mapping[str, float]) -> None:
+    def update(self, step: int, metrics: Mapping[str, float]) -> None:
         now = time.perf_counter()
-        last_one = generation + 1 == self.generations
-        if now - self.last < self.seconds and not last_one and generation > self.first_generation:
+        last_one = step + 1 == self.steps
+        if now - self.last < self.seconds and not last_one and step > self.first_step:
             return
         self.last = now
-        done = generation + 1 - self.first_generation
+        done = step + 1 - self.first_step
         rate = done / max(now - self.start, 1e-9)
-        eta = (self.generations - generation - 1) / rate
+        eta = (self.steps - step - 1) / rate
         log.info(
             "%sgen %d/%d  best %.4f  size %d  test %.4f  %.2f gen/s  eta %s",
             self.label,
-            generation + 1,
-            self.generations,
+            step + self.first_generation,
+            self.steps - 1 + self.first_generation,
             metrics.get("best_fitness", math.nan),
             int(metrics.get("best_size", 0)),
             metrics.get("test_fitness", math.nan),
@@ -142,7 +150,7 @@ def start_state(
     task: Task,
     logger: MetricLogger,
 ) -> tuple[Any, int, float]:
-    """``(state, next generation, wall time so far)``: from the checkpoint if there is one."""
+    """``(state, next step, wall time so far)``: from the checkpoint if there is one."""
     path = job.run_dir / CHECKPOINT
     if path.is_file():
         accepted = (job.fingerprint, *job.legacy_fingerprints)
@@ -167,18 +175,18 @@ def loop(
     logger = MetricLogger(client, run_id, retry, background=job.background_writer)
     if resume:
         logger.skip = logged_steps(client, run_id, retry)
-    state, generation, wall = start_state(job, algorithm, task, logger)  # verified first
+    state, step, wall = start_state(job, algorithm, task, logger)  # verified first
     if resume:
         retry(lambda: client.update_run(run_id, status="RUNNING"), "reopening the run")
     guard = SignalGuard()
 
-    def save(next_generation: int) -> None:
+    def save(next_step: int) -> None:
         with guard.critical():
             meta = {
                 "algorithm": job.algorithm_name,
                 "fingerprint": job.fingerprint,
                 "run_id": run_id,
-                "next_generation": next_generation,
+                "next_generation": next_step,  # steps done (key kept for old checkpoints)
                 "wall_time_s": wall,
                 "pending": _encode(logger.unwritten()),
             }
@@ -186,27 +194,33 @@ def loop(
             logger.flush(wait=False)
 
     label = f"{job.algorithm_name} seed {job.seed}: "
-    progress = Progress(job.generations, job.progress_seconds, label, first_generation=generation)
+    progress = Progress(
+        job.steps,
+        job.progress_seconds,
+        label,
+        first_step=step,
+        first_generation=job.first_generation,
+    )
     clock, last_save = time.perf_counter(), time.perf_counter()
     status = "FAILED"
     try:
         with guard.installed():
             try:
-                while generation < job.generations:
+                while step < job.steps:
                     new_state, metrics = algorithm.step(state)  # a signal abandons this step
-                    with guard.critical():  # state, metrics and generation advance together
+                    with guard.critical():  # state, metrics and step advance together
                         now = time.perf_counter()
                         wall, clock = wall + (now - clock), now
                         state, metrics = new_state, {**metrics, "wall_time_s": wall}
-                        logger.log(generation, metrics)
-                        generation += 1
-                        if now - last_save >= job.save_seconds or generation == job.generations:
-                            save(generation)
+                        logger.log(step, metrics)
+                        step += 1
+                        if now - last_save >= job.save_seconds or step == job.steps:
+                            save(step)
                             last_save = time.perf_counter()
-                    progress.update(generation - 1, metrics)
+                    progress.update(step - 1, metrics)
                 status = "FINISHED"
             except (Interrupted, KeyboardInterrupt):
-                save(generation)
+                save(step)
                 status = "KILLED"
                 raise
     finally:

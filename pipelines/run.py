@@ -10,10 +10,11 @@ logs the best controller.
 
 from __future__ import annotations
 
+import json
 import logging
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
@@ -36,21 +37,41 @@ from pipelines.config import (
 )
 from pipelines.signals import Interrupted
 
+if TYPE_CHECKING:
+    from mlflow.entities import DatasetInput
+
 log = logging.getLogger("pipelines.run")
 REGISTRY = load_all()
 register_schemas(REGISTRY)
 
 
 def load_task(cfg: DictConfig) -> Task:
-    """The benchmark of ``cfg.task``: ``_target_()``, or ``_target_(path)`` with a data file."""
+    """The benchmark of ``cfg.task``: ``_target_(dataset=...)``, with ``path`` if a data file is
+    given (its checksum must be the named data set's)."""
     loader = get_method(cfg.task._target_)
-    return loader(cfg.task.path) if cfg.task.path else loader()
+    if cfg.task.path:
+        return loader(cfg.task.path, dataset=cfg.task.dataset)  # type: ignore[no-any-return]
+    return loader(dataset=cfg.task.dataset)  # type: ignore[no-any-return]
 
 
-def job_tags(cfg: DictConfig, hydra_cfg: Any, run_dir: Path, commit: str) -> dict[str, str]:
-    """The tags every run carries (PREAMBLE, "MLflow conventions")."""
+def first_generation(algorithm: object) -> int:
+    """The generation an algorithm's first step makes: 0 for EANT2 (generation 0 is the
+    optimised minimal network), 1 for methods that declare nothing (NEAT's first step is its
+    first reproduction cycle)."""
+    return int(getattr(algorithm, "first_generation", 1))
+
+
+def job_tags(
+    cfg: DictConfig, hydra_cfg: Any, run_dir: Path, commit: str, algorithm: object, task: Task
+) -> dict[str, str]:
+    """The tags every run carries (PREAMBLE, "MLflow conventions"): ``generation_offset`` maps
+    MLflow step to generation (generation = step + offset), ``dataset`` and ``dataset_sha256``
+    name the benchmark data."""
     multirun = hydra_cfg.mode == RunMode.MULTIRUN
     return {
+        "generation_offset": str(first_generation(algorithm)),
+        "dataset": str(getattr(task, "dataset", "custom")),
+        "dataset_sha256": str(getattr(task, "sha256", "")),
         "algorithm": cfg.algorithm.name,
         "seed": str(cfg.seed),
         "experiment": str(hydra_cfg.runtime.choices.get("experiment")),
@@ -59,6 +80,22 @@ def job_tags(cfg: DictConfig, hydra_cfg: Any, run_dir: Path, commit: str) -> dic
         "run_dir": str(run_dir),
         "mlflow.runName": f"{cfg.algorithm.name}-seed{cfg.seed}",
     }
+
+
+def dataset_input(task: Task) -> DatasetInput:
+    """The run's data set as MLflow's dataset input (the UI's "Datasets used" column): name
+    ``visual_servoing-<v1|v2|custom>``, digest the first 12 hex digits of its checksum."""
+    from mlflow.entities import Dataset, DatasetInput, InputTag
+
+    name = str(getattr(task, "dataset", "custom"))
+    sha = str(getattr(task, "sha256", ""))
+    dataset = Dataset(
+        name=f"visual_servoing-{name}",
+        digest=sha[:12],
+        source_type="code",
+        source=json.dumps({"data_set": name, "sha256": sha}),
+    )
+    return DatasetInput(dataset, tags=[InputTag("mlflow.data.context", "training")])
 
 
 def run(cfg: DictConfig) -> str:
@@ -87,8 +124,10 @@ def run(cfg: DictConfig) -> str:
                 "it, or choose another hydra.run.dir"
             )
         parent = tracking.parent_run_id(Path(hydra_cfg.sweep.dir)) if multirun else None
-        tags = job_tags(cfg, hydra_cfg, run_dir, tracking.git_commit(CONF_DIR.parent))
+        commit = tracking.git_commit(CONF_DIR.parent)
+        tags = job_tags(cfg, hydra_cfg, run_dir, commit, algorithm, task)
         run_id = tracking.create_run(client, experiment_id, tags, parent, as_dict(cfg), retry)
+        retry(lambda: client.log_inputs(run_id, [dataset_input(task)]), "logging the data set")
         loop.write_run_id(run_dir, run_id, cfg.tracking.uri)
     log.info("MLflow run %s (%s) -> %s", run_id, cfg.tracking.uri, run_dir)
     identity, legacy = run_identities(cfg)
@@ -102,6 +141,7 @@ def run(cfg: DictConfig) -> str:
         progress_seconds=cfg.progress_seconds,
         seed=cfg.seed,
         background_writer=background_writer(cfg),
+        first_generation=first_generation(algorithm),
     )
     with threadpool_limits(limits=1):
         state = loop.loop(job, algorithm, task, client, run_id, retry, resume=cfg.resume)

@@ -72,8 +72,9 @@ class ToyTask:
         return -np.abs(moves).sum(axis=(-1, -2))
 
     test_fitness = fitness
+    dataset, sha256 = "toy", "0" * 64
 
-def load_task(path=None):
+def load_task(path=None, dataset="v2"):
     return ToyTask()
 '''
 

@@ -25,6 +25,7 @@ from eant2.checkpoint import load_checkpoint, save_checkpoint
 from eant2.genome import Genome
 from eant2.parallel import ProcessExecutor, WorkerFaultError
 from eant2.protocol import ALGORITHMS, METRIC_NAMES
+from eant2.tasks import linear
 from eant2.tasks.visual_servoing import load_task
 
 NO_MOVE = -0.85
@@ -42,14 +43,21 @@ def task() -> Any:
 def run(
     task: Any, seed: int, generations: int = GENERATIONS, **params: Any
 ) -> tuple[EANT2State, list[dict[str, float]], EANT2State]:
-    """(state after init, metrics of each generation, final state)."""
+    """(state after generation 0, metrics of generations 1.., final state)."""
     with EANT2(EANT2Params(**{**SMALL, **params})) as algo:
-        first = state = algo.init(task, np.random.default_rng(seed))
+        first = state = generation_0(algo, task, seed)[0]
         history = []
         for _ in range(generations):
             state, metrics = algo.step(state)
             history.append(metrics)
     return first, history, state
+
+
+def generation_0(algo: EANT2, task: Any, seed: int) -> tuple[EANT2State, dict[str, float]]:
+    """init, then the first step: generation 0, the optimised minimal network."""
+    state = algo.init(task, np.random.default_rng(seed))
+    assert state.generation == 0 and state.population == () and state.evaluations == 0
+    return algo.step(state)
 
 
 def summary(state: EANT2State) -> list[tuple[Any, float]]:
@@ -129,6 +137,20 @@ def test_small_run_improves_monotonically_and_well_beyond_no_move(
     assert max(Counter(i.genome.hidden_neurons() for i in final.population).values()) <= 2
 
 
+def test_generation_0_is_the_first_step_and_optimises_the_minimal_network(task: Any) -> None:
+    with EANT2(EANT2Params(**SMALL)) as algo:
+        state = algo.init(task, np.random.default_rng(0))
+        with pytest.raises(ValueError, match="no controller before generation 0"):
+            algo.best(state)
+        after, metrics = algo.step(state)
+    assert algo.first_generation == 0 and metrics["generation"] == 0 and after.generation == 1
+    assert metrics["best_size"] == 33 and metrics["best_hidden"] == 0  # 3 neurons on 10 inputs
+    assert metrics["evaluations"] == after.evaluations > 0
+    # a linear controller: it improves on no movement, and cannot beat the best linear one
+    best_linear = linear.quasi_newton(task).train
+    assert NO_MOVE + 0.05 < metrics["best_fitness"] <= best_linear + 1e-9
+
+
 def test_same_seed_same_history_other_seed_other(
     task: Any,
     reference: tuple[EANT2State, list[dict[str, float]], EANT2State],
@@ -172,7 +194,7 @@ def test_resume_from_a_checkpoint_continues_exactly(
 ) -> None:
     meta = {"algorithm": "eant2", "fingerprint": "test"}
     with EANT2(EANT2Params(**SMALL)) as algo:
-        state = algo.init(task, np.random.default_rng(0))
+        state = generation_0(algo, task, 0)[0]
         for _ in range(GENERATIONS - 1):
             state, _ = algo.step(state)
         save_checkpoint(tmp_path / "run.ckpt", state, meta)
@@ -188,7 +210,7 @@ def test_worker_killed_mid_job_does_not_change_the_result(task: Any) -> None:
     params = {"cma_max_iterations": 80, "population_size": 2}
     _, undisturbed, undisturbed_final = run(task, seed=3, generations=1, **params)
     with EANT2(EANT2Params(**{**SMALL, **params, "executor": "processes"})) as algo:
-        state = algo.init(task, np.random.default_rng(3))
+        state = generation_0(algo, task, 3)[0]
         executor = algo.executor
         assert isinstance(executor, ProcessExecutor)
         out: list[Any] = []
@@ -258,7 +280,7 @@ def test_a_job_whose_worker_keeps_dying_fails_the_run_naming_structure_and_seed(
     params = EANT2Params(**SMALL, executor="processes", n_workers=2, max_job_retries=1)
     started = time.monotonic()
     with EANT2(params) as algo, pytest.raises(WorkerFaultError) as info:
-        algo.init(_KillerTask(task, os.getpid()), np.random.default_rng(0))
+        generation_0(algo, _KillerTask(task, os.getpid()), 0)
     message = str(info.value)
     assert "\n" not in message and "max_retries=1" in message
     # both runs of the initial network die; whichever exceeds the limit first is named
