@@ -28,8 +28,9 @@ every new hidden neuron a fresh id drawn at random (see ``mutation.new_neuron_id
 hidden-neuron set exactly when they descend from a common ancestor by connection changes only,
 which is the paper's "similar" (Sec. 2.2, Selection). With ``max id + 1`` and no neuron removal
 the set would always be ``{n_outputs, ..., n_outputs + h - 1}``, making "similar" mean merely
-"same number of hidden neurons". ``structure_key()`` renumbers neurons by position, so the same
-structure reached along two paths is one structure (a duplicate) whatever its ids.
+"same number of hidden neurons". ``structure_key()`` is canonical (``eant2.structure``): the
+same structure reached along two paths, with other neuron ids or children in another order, is
+one structure (a duplicate).
 
 A ``Genome`` is validated on construction and its arrays cannot be written, so every ``Genome``
 that exists is valid; ``validate()`` raises ``ValueError`` naming the violated rule.
@@ -49,8 +50,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from eant2.genes import (
     ACTIVATIONS,
-    BIAS,
-    INPUT,
     KIND_CODES,
     KIND_NAMES,
     NEURON,
@@ -58,6 +57,7 @@ from eant2.genes import (
     check_arrays,
     parse,
 )
+from eant2.structure import canonical_ids, canonical_order
 
 __all__ = ["ACTIVATIONS", "KIND_CODES", "KIND_NAMES", "Genome", "Layout", "minimal"]
 
@@ -158,31 +158,30 @@ class Genome:
             object.__setattr__(child, field.name, getattr(self, field.name))
         object.__setattr__(child, "weight", _frozen(w, np.float64))
         child.__dict__["layout"] = self.layout
+        if "_structure_key" in self.__dict__:
+            child.__dict__["_structure_key"] = self._structure_key
         return child
 
     def structure_key(self) -> tuple[object, ...]:
         """A hashable key equal for genomes of the same structure, whatever their weights.
 
-        Neuron ids are renumbered by order of appearance, so structures equal up to the labels
-        of their neurons share a key.
+        Canonical (``eant2.structure``): the same for any order of a neuron's children and any
+        names of the neurons; the output sub-genomes keep their order. Computed once per
+        structure.
         """
-        neurons = self.kind == NEURON
-        rank = {int(i): r for r, i in enumerate(self.id[neurons])}
-        canonical = np.array(
-            [
-                int(i) if k in (INPUT, BIAS) else rank[int(i)]
-                for k, i in zip(self.kind, self.id, strict=True)
-            ],
-            dtype=np.int64,
-        )
+        return self._structure_key
+
+    @functools.cached_property
+    def _structure_key(self) -> tuple[object, ...]:
+        order = canonical_order(self.kind, self.id, self.layout)
         return (
             int(self.n_inputs),
             int(self.n_outputs),
             self.hidden_activation,
             self.output_activation,
-            self.kind.tobytes(),
-            canonical.tobytes(),
-            self.arity.tobytes(),
+            self.kind[order].tobytes(),
+            canonical_ids(self.kind, self.id, order).tobytes(),
+            self.arity[order].tobytes(),
         )
 
     def hidden_neurons(self) -> frozenset[int]:
