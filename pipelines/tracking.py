@@ -12,7 +12,7 @@ DESIGN.md, "Tracking". Two known traps are designed out here:
    so a history never holds a step twice.
 
 Transient store errors ("database is locked", a busy or restarting server) are retried with
-exponential backoff (``retrying``); anything else propagates at once.
+exponential backoff (``pipelines.retry``, typed errors only); anything else propagates at once.
 """
 
 from __future__ import annotations
@@ -22,13 +22,13 @@ import logging
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import yaml
 from mlflow import MlflowClient
@@ -36,53 +36,29 @@ from mlflow.entities import Metric, Param
 from mlflow.exceptions import MlflowException
 
 from eant2.parallel import process_context
+from pipelines.retry import Retry, StoreError, is_transient
+
+__all__ = [
+    "MAX_BATCH",
+    "PARENT_FILE",
+    "MetricLogger",
+    "Retry",
+    "StoreError",
+    "create_run",
+    "default_artifact_location",
+    "flatten",
+    "git_commit",
+    "is_transient",
+    "logged_steps",
+    "parent_run_id",
+    "prepare_store",
+    "write_points",
+]
 
 log = logging.getLogger(__name__)
 
-T = TypeVar("T")
-
 #: MLflow accepts at most 1000 metrics per ``log_batch`` request.
 MAX_BATCH = 1000
-
-_TRANSIENT = (
-    "database is locked",
-    "database table is locked",
-    "temporarily_unavailable",
-    "connection refused",
-    "connection reset",
-    "max retries exceeded",
-    "503",
-)
-
-
-def is_transient(exc: BaseException) -> bool:
-    """True for errors worth retrying: a locked SQLite store, an unavailable server."""
-    if isinstance(exc, MlflowException) and exc.error_code == "TEMPORARILY_UNAVAILABLE":
-        return True
-    text = f"{type(exc).__name__} {exc}".lower()
-    return any(marker in text for marker in _TRANSIENT)
-
-
-@dataclass(frozen=True)
-class Retry:
-    """``attempts`` tries in all, sleeping ``base_seconds * 2**k`` (capped at 10 s) between."""
-
-    attempts: int = 8
-    base_seconds: float = 0.2
-
-    def __call__(self, call: Callable[[], T], what: str) -> T:
-        for attempt in range(1, self.attempts + 1):
-            try:
-                return call()
-            except Exception as exc:
-                if attempt == self.attempts or not is_transient(exc):
-                    raise
-                delay = min(10.0, self.base_seconds * 2 ** (attempt - 1))
-                log.warning(
-                    "%s: %s; retry %d/%d in %.1fs", what, exc, attempt, self.attempts, delay
-                )
-                time.sleep(delay)
-        raise AssertionError("unreachable")
 
 
 def sqlite_path(uri: str) -> Path | None:

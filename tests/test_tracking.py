@@ -9,24 +9,32 @@ from __future__ import annotations
 import os
 import signal
 import socket
+import sqlite3
 import subprocess
 import sys
 import time
 import urllib.request
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
+import requests
+import sqlalchemy.exc
 from mlflow import MlflowClient
-from mlflow.exceptions import MlflowException
-from mlflow.protos.databricks_pb2 import TEMPORARILY_UNAVAILABLE
+from mlflow.exceptions import MlflowException, RestException
+from mlflow.protos.databricks_pb2 import (
+    REQUEST_LIMIT_EXCEEDED,
+    RESOURCE_DOES_NOT_EXIST,
+    TEMPORARILY_UNAVAILABLE,
+)
 from pipeline_toy import run_cli
 
 from pipelines.tracking import (
     MAX_BATCH,
     MetricLogger,
     Retry,
+    StoreError,
     default_artifact_location,
     flatten,
     is_transient,
@@ -48,25 +56,111 @@ class _Flaky:
         return "ok"
 
 
-def test_locked_database_is_retried_with_backoff_then_succeeds() -> None:
-    call = _Flaky(MlflowException("(sqlite3.OperationalError) database is locked"), failures=3)
+def _raised_from(error: Exception, cause: BaseException) -> Exception:
+    """``error`` as if raised ``from cause`` (the chain MLflow builds)."""
+    error.__cause__ = cause
+    return error
+
+
+def _locked_sqlite(tmp_path: Path) -> sqlite3.OperationalError:
+    """A real "database is locked" (SQLITE_BUSY): another connection holds a write lock."""
+    holder = sqlite3.connect(tmp_path / "locked.db", isolation_level=None)
+    holder.execute("CREATE TABLE t (x)")
+    holder.execute("BEGIN EXCLUSIVE")
+    try:
+        sqlite3.connect(tmp_path / "locked.db", timeout=0).execute("SELECT * FROM t")
+    except sqlite3.OperationalError as error:
+        return error
+    finally:
+        holder.close()
+    raise AssertionError("the database was not locked")
+
+
+def _http_error(status: int) -> requests.exceptions.HTTPError:
+    response = requests.Response()
+    response.status_code = status
+    return requests.exceptions.HTTPError(f"{status} from the server", response=response)
+
+
+def _mlflow_locked(locked: sqlite3.OperationalError) -> MlflowException:
+    """What MLflow's SQLAlchemy store raises on a locked SQLite database."""
+    wrapped = sqlalchemy.exc.OperationalError("INSERT INTO metrics ...", {}, locked)
+    message = f"(sqlite3.OperationalError) {locked}"
+    return _raised_from(MlflowException(message, error_code=TEMPORARILY_UNAVAILABLE), wrapped)
+
+
+TRANSIENT: dict[str, Callable[[Path], BaseException]] = {
+    "TEMPORARILY_UNAVAILABLE": lambda _: MlflowException("busy", TEMPORARILY_UNAVAILABLE),
+    "REQUEST_LIMIT_EXCEEDED": lambda _: MlflowException("slow down", REQUEST_LIMIT_EXCEEDED),
+    "RestException 503": lambda _: RestException({"error_code": "503", "message": "restarting"}),
+    "HTTP 503": lambda _: _http_error(503),
+    "HTTP 429": lambda _: _http_error(429),
+    "sqlite3 database is locked": _locked_sqlite,
+    "MLflow store, database is locked": lambda tmp: _mlflow_locked(_locked_sqlite(tmp)),
+    "connection refused": lambda _: _raised_from(
+        MlflowException("API request to http://mlflow:5000 failed with exception ..."),
+        requests.exceptions.ConnectionError("Connection refused"),
+    ),
+}
+
+NOT_TRANSIENT: dict[str, BaseException] = {
+    "a message mentioning 503": MlflowException("Invalid metric name 'loss_503': error 503"),
+    "a plain 503 text": RuntimeError("HTTP 503 Service Unavailable"),
+    "INTERNAL_ERROR": MlflowException("something broke"),
+    "RESOURCE_DOES_NOT_EXIST": MlflowException("no run", RESOURCE_DOES_NOT_EXIST),
+    "HTTP 400": _http_error(400),
+    "HTTP 500": _http_error(500),
+    "another SQLite error": _mlflow_locked(sqlite3.OperationalError("no such table: metrics")),
+    "text only": MlflowException("(sqlite3.OperationalError) database is locked"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(TRANSIENT))
+def test_typed_transient_errors_are_retried_then_succeed(case: str, tmp_path: Path) -> None:
+    error = TRANSIENT[case](tmp_path)
+    assert is_transient(error)
+    call = _Flaky(error, failures=2)
+    assert Retry(attempts=3, base_seconds=0.0)(call, "logging") == "ok"
+    assert call.calls == 3
+
+
+@pytest.mark.parametrize("case", sorted(NOT_TRANSIENT))
+def test_other_errors_propagate_at_once_unchanged(case: str) -> None:
+    error = NOT_TRANSIENT[case]
+    assert not is_transient(error)
+    call = _Flaky(error, failures=10)
+    with pytest.raises(type(error)) as raised:
+        Retry(attempts=5, base_seconds=0.0)(call, "logging")
+    assert raised.value is error and call.calls == 1
+
+
+def test_retries_back_off_exponentially() -> None:
+    call = _Flaky(MlflowException("busy", TEMPORARILY_UNAVAILABLE), failures=3)
     start = time.perf_counter()
     assert Retry(attempts=5, base_seconds=0.01)(call, "logging") == "ok"
     assert call.calls == 4
-    assert time.perf_counter() - start >= 0.01 + 0.02 + 0.04  # exponential backoff
+    assert time.perf_counter() - start >= 0.01 + 0.02 + 0.04
 
 
-def test_retries_are_bounded_and_only_for_transient_errors() -> None:
-    locked = _Flaky(MlflowException("database is locked"), failures=10)
-    with pytest.raises(MlflowException, match="locked"):
-        Retry(attempts=3, base_seconds=0.0)(locked, "logging")
+def test_the_attempt_limit_holds_and_the_last_error_is_one_line(tmp_path: Path) -> None:
+    locked = _Flaky(_mlflow_locked(_locked_sqlite(tmp_path)), failures=100)
+    with pytest.raises(StoreError) as raised:
+        Retry(attempts=3, base_seconds=0.0)(locked, "logging 5 metrics to run abc")
     assert locked.calls == 3
-    bad = _Flaky(MlflowException("Invalid value for metric"), failures=10)
-    with pytest.raises(MlflowException, match="Invalid"):
-        Retry(attempts=3, base_seconds=0.0)(bad, "logging")
-    assert bad.calls == 1
-    assert is_transient(MlflowException("busy", error_code=TEMPORARILY_UNAVAILABLE))
-    assert not is_transient(ValueError("database is fine"))
+    message = str(raised.value)
+    assert "\n" not in message
+    assert message.startswith("logging 5 metrics to run abc failed 3 times")
+    assert "database is locked" in message
+    assert isinstance(raised.value.__cause__, MlflowException)
+
+
+def test_a_refused_connection_of_a_real_client_is_transient(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setenv("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "0")  # MLflow's own retries off
+    with pytest.raises(MlflowException) as raised:  # a port nobody listens on
+        MlflowClient(tracking_uri=f"http://127.0.0.1:{_free_port()}").search_experiments()
+    assert is_transient(raised.value)
 
 
 def test_flatten_gives_dotted_params() -> None:
