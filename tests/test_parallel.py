@@ -41,6 +41,12 @@ def fail_on_three(context: object, job: int) -> int:
     return job
 
 
+def time_out_on_three(context: object, job: int) -> int:
+    if job == 3:
+        raise TimeoutError("the job's own timeout")
+    return job
+
+
 def die_on_three(context: object, job: int) -> int:
     if job == 3:
         os.kill(os.getpid(), signal.SIGKILL)
@@ -102,6 +108,18 @@ def test_a_job_exception_fails_at_once_naming_the_job(kind: str) -> None:
             executor.map(list(range(6)))
     finally:
         executor.close()
+
+
+def test_a_timeout_raised_by_the_job_itself_is_its_error_not_a_hang() -> None:
+    executor = ProcessExecutor(
+        time_out_on_three, None, n_workers=2, job_timeout=30.0, describe=lambda j: f"job {j}"
+    )
+    try:
+        with pytest.raises(JobError, match=r"^job 3 failed: TimeoutError\("):
+            executor.map(list(range(6)))
+    finally:
+        executor.close()
+    assert executor.restarts == 0
 
 
 def test_a_job_that_keeps_killing_its_worker_fails_the_run_with_its_name() -> None:
