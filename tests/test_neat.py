@@ -16,15 +16,15 @@ import pytest
 import yaml
 
 from baselines.neat import NEAT, NEATParams, NEATState, genome_to_dict
-from baselines.neat_config import neat_config, write_ini
-from baselines.neat_eval import (
+from baselines.neat.config import neat_config, write_ini
+from baselines.neat.evaluate import (
     ACTIVATIONS,
     AGGREGATIONS,
     compile_genome,
     evaluate_genomes,
     structure_key,
 )
-from baselines.neat_plan import make_plan
+from baselines.neat.plan import make_plan
 from eant2.checkpoint import load_checkpoint, save_checkpoint
 from eant2.protocol import ALGORITHMS, METRIC_NAMES
 from eant2.tasks.visual_servoing import load_task

@@ -1,5 +1,5 @@
 # NEAT baseline (neat-python 2.0.0) with the paper's NEAT4J settings (section 4.1).
-# Every field of baselines.neat_config.NEATParams; its docstring maps NEAT4J onto neat-python.
+# Every field of baselines.neat.config.NEATParams; its docstring maps NEAT4J onto neat-python.
 # The run saves the neat-python INI file generated from these values.
 name: neat
 generations: 100000

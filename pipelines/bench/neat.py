@@ -30,8 +30,8 @@ import neat
 import numpy as np
 
 from baselines.neat import NEAT, NEATParams
-from baselines.neat_config import neat_config
-from baselines.neat_eval import evaluate_genomes
+from baselines.neat.config import neat_config
+from baselines.neat.evaluate import evaluate_genomes
 from eant2.tasks.visual_servoing import load_task
 
 TARGET_MS = 25.0

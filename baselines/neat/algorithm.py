@@ -3,9 +3,9 @@
 ``step`` runs one generation of neat-python's own loop, ``neat.Population.run(fitness, 1)``:
 its evaluation callback, reproduction (elitism, crossover, mutation), stagnation and
 speciation. Only the fitness evaluation is ours: every genome of the population on all tasks at
-once with the vectorised evaluator (``baselines.neat_eval``, equal to
+once with the vectorised evaluator (``baselines.neat.evaluate``, equal to
 ``neat.nn.FeedForwardNetwork.activate``), the task's fitness batched over the population.
-Settings: ``baselines.neat_config`` (DESIGN.md, "NEAT baseline").
+Settings: ``baselines.neat.config`` (DESIGN.md, "NEAT baseline").
 
 State. neat-python keeps its evolving state in mutable objects; ``NEATState`` holds all of it
 explicitly: the population (genomes), the species set, the next genome/species/node keys, the
@@ -38,8 +38,8 @@ from neat.genome import DefaultGenome
 from neat.innovation import InnovationTracker
 from neat.species import DefaultSpeciesSet
 
-from baselines.neat_config import NEATParams, ini_text, neat_config, write_ini
-from baselines.neat_eval import compile_genome, evaluate_genomes
+from baselines.neat.config import NEATParams, ini_text, neat_config, write_ini
+from baselines.neat.evaluate import compile_genome, evaluate_genomes
 from eant2.protocol import ALGORITHMS, Controller, Metrics, Task
 
 __all__ = ["NEAT", "NEATParams", "NEATState", "compile_genome", "genome_to_dict", "write_ini"]

@@ -2,7 +2,7 @@
 
 The same formulas, clamps and slopes as ``neat/activations.py`` (e.g. sigmoid(5 z), tanh(2.5 z))
 and ``neat/aggregations.py`` (the same value for a node without inputs), so that the vectorised
-evaluator (``baselines.neat_plan``) equals ``neat.nn.FeedForwardNetwork.activate``; the tests
+evaluator (``baselines.neat.plan``) equals ``neat.nn.FeedForwardNetwork.activate``; the tests
 check every entry against neat-python's own function.
 """
 
@@ -28,7 +28,7 @@ def _inv(z: FloatArray) -> FloatArray:
 ACTIVATIONS: dict[str, Callable[[FloatArray], FloatArray]] = {
     "sigmoid": lambda z: 1.0 / (1.0 + np.exp(-np.clip(5.0 * z, -60.0, 60.0))),
     # neat-python clamps 2.5 z to [-60, 60] first; tanh is exactly +-1.0 beyond |x| ~ 19.1
-    # already, so for finite z the clamp changes nothing (``neat_plan`` evaluates it in place).
+    # already, so for finite z the clamp changes nothing (``plan`` evaluates it in place).
     "tanh": lambda z: np.tanh(2.5 * z),
     "sin": lambda z: np.sin(np.clip(5.0 * z, -60.0, 60.0)),
     "gauss": lambda z: np.exp(-5.0 * np.clip(z, -3.4, 3.4) ** 2),

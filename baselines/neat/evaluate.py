@@ -3,7 +3,7 @@
 neat-python's ``FeedForwardNetwork.activate`` evaluates one input row at a time in Python; one
 fitness evaluation of the visual-servoing benchmark (1023 tasks) costs milliseconds that way
 (DESIGN.md, "NEAT baseline"). Here each genome's structure is compiled once (cached) into a
-``baselines.neat_plan.Plan`` that mirrors ``FeedForwardNetwork.create`` (same enabled
+``baselines.neat.plan.Plan`` that mirrors ``FeedForwardNetwork.create`` (same enabled
 connections, layers, required-node pruning, links, activation, aggregation, bias, response),
 and a whole population is evaluated in a few batches: genomes whose plans share a layout (in a
 NEAT population nearly all of them; structural mutation is rare) form one batch of dense
@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines.neat_functions import ACTIVATIONS, AGGREGATIONS
-from baselines.neat_plan import Plan, StructureKey, forward, make_plan
+from baselines.neat.functions import ACTIVATIONS, AGGREGATIONS
+from baselines.neat.plan import Plan, StructureKey, forward, make_plan
 
 __all__ = ["ACTIVATIONS", "AGGREGATIONS", "compile_genome", "evaluate_genomes", "structure_key"]
 

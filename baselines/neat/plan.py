@@ -20,7 +20,7 @@ import numpy as np
 from neat.graphs import feed_forward_layers
 from numpy.typing import NDArray
 
-from baselines.neat_functions import ACTIVATIONS, AGGREGATIONS
+from baselines.neat.functions import ACTIVATIONS, AGGREGATIONS
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -186,7 +186,7 @@ def _activate(name: str, block: FloatArray) -> None:
     """Apply activation ``name`` to ``block`` in place."""
     if name == "identity":
         return
-    if name == "tanh":  # tanh(2.5 z), see neat_functions
+    if name == "tanh":  # tanh(2.5 z), see functions.py
         np.multiply(block, 2.5, out=block)
         np.tanh(block, out=block)
         return
