@@ -104,7 +104,9 @@ def toy_search_path(root: Path, register_in: Registry | None = None) -> list[str
 def toy_command(tmp_path: Path, *overrides: str) -> tuple[list[str], dict[str, str]]:
     """``(argv, env)`` running ``pipelines.run`` with the toy (smoke sized) from ``tmp_path``."""
     toy = toy_search_path(tmp_path / "conf")
-    env = os.environ | {"PYTHONPATH": str(tmp_path / "conf")}
+    # the toy's folder first; the caller's PYTHONPATH kept (a worktree tests its own code)
+    path = os.pathsep.join(p for p in (str(tmp_path / "conf"), os.environ.get("PYTHONPATH")) if p)
+    env = os.environ | {"PYTHONPATH": path}
     env.pop("HYDRA_FULL_ERROR", None)
     flags = [o for o in overrides if o.startswith("-")]
     rest = [o for o in overrides if not o.startswith("-")]
