@@ -125,7 +125,7 @@ def _require_servoing(task: Task, name: str) -> VisualServoing:
     return task
 
 
-@ALGORITHMS.register("jacobian", JacobianParams)
+@ALGORITHMS.register("jacobian", JacobianParams, (BaselineState, JacobianController))
 class ImageJacobian:
     """One undamped (or damped) Image-Jacobian step per task; one generation."""
 
@@ -143,7 +143,7 @@ class ImageJacobian:
         return state.controller
 
 
-@ALGORITHMS.register("no_move", NoMoveParams)
+@ALGORITHMS.register("no_move", NoMoveParams, (BaselineState, ZeroController))
 class NoMove:
     """The controller that never moves (the paper's F = -0.85 reference)."""
 

@@ -182,7 +182,7 @@ def population_metrics(state: EANT2State) -> Metrics:
     }
 
 
-@ALGORITHMS.register("eant2", EANT2Params)
+@ALGORITHMS.register("eant2", EANT2Params, (EANT2State, Individual, Genome))
 class EANT2:
     """EANT2 (see the module docstring). Holds the executor, reused across generations."""
 

@@ -13,26 +13,27 @@ Used by the pipeline for every method (DESIGN.md, "One protocol": the state retu
 it over the target (``os.replace``), so a reader sees the old file or the new one, never half
 of one. ``load_checkpoint`` checks magic, version, algorithm, fingerprint, length and checksum
 *before* unpickling, and unpickles with a restricted ``Unpickler`` (the Python documentation's
-"Restricting Globals" recipe): the file can name only classes of our packages and of
-neat-python, neat-python's pure math functions (its config holds them), a fixed list of numpy
-reconstructors and a few builtin types, so loading runs no function the file chooses (no
-``os.system``, no ``eval``, no loader of other files). Naming a class can still run that
-class's constructor with arguments from the file: the checksum protects against accidents,
-not attackers, so load checkpoints of your own runs. Every problem is a ``CheckpointError``
-(a ``ValueError``) whose one-line message names the file and the problem.
+"Restricting Globals" recipe). The file may name only the classes the caller passes (exactly
+those its state holds: the method declares them at registration, ``eant2.protocol.Entry``; the
+task's come from ``classes_in(task)``), numpy's reconstruction helpers (arrays, scalars, dtypes,
+Generators) and the builtin value types. Any other global is refused before it is resolved, so
+a crafted file can run no function and construct no class of its choosing (no ``os.system``,
+no ``eval``, no ``RayExecutor`` connecting to a cluster, no ``neat.Config`` reading a file).
+What remains: an allowed class can be constructed with arguments from the file; the classes of
+a state build values from values. Every problem is a ``CheckpointError`` (a ``ValueError``)
+whose one-line message names the file and the problem.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
-import inspect
 import io
 import json
 import os
 import pickle
 import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -40,13 +41,9 @@ MAGIC = b"EANT2-CHECKPOINT\n"
 FORMAT_VERSION = 1
 _MAX_HEADER_BYTES = 1 << 20
 
-#: Packages whose *classes* a checkpoint may name (resolved objects must be types).
-_CLASS_PACKAGES = frozenset({"eant2", "baselines", "neat"})
-#: neat-python keeps pure math functions in its config (activations, aggregations, the
-#: fitness criterion); these modules' module-level functions may be named.
-_NEAT_FUNCTION_MODULES = frozenset({"neat.activations", "neat.aggregations", "neat.math_util"})
-#: Exactly the globals pickle needs for numpy arrays, scalars, dtypes and generators.
-_ALLOWED_GLOBALS = frozenset(
+#: numpy's reconstruction helpers: what the arrays, scalars, dtypes and Generators of any state
+#: need (``numpy.core`` is numpy 1's name for ``numpy._core``).
+_NUMPY_GLOBALS = frozenset(
     {
         ("numpy", "dtype"),
         ("numpy", "ndarray"),
@@ -67,21 +64,16 @@ _ALLOWED_GLOBALS = frozenset(
         ("numpy.random._mt19937", "MT19937"),
         ("numpy.random._philox", "Philox"),
         ("numpy.random._sfc64", "SFC64"),
-        *(
-            ("builtins", n)
-            for n in (
-                *("bool", "int", "float", "complex", "str", "bytes", "bytearray"),
-                *("tuple", "list", "dict", "set", "frozenset", "range", "slice", "object"),
-            )
-        ),
-        *(("collections", n) for n in ("OrderedDict", "defaultdict", "deque", "Counter")),
-        ("random", "Random"),
-        ("itertools", "count"),
-        *(
-            ("builtins", n) for n in ("max", "min", "sum")
-        ),  # neat-python's fitness criteria  # neat-python's genome and innovation counters
-        ("copyreg", "_reconstructor"),
     }
+)
+#: Builtin types whose constructors only build a value from values (e.g. neat-python's config
+#: parameters hold ``float``; ``complex`` is pickled through its constructor).
+_BUILTIN_GLOBALS = frozenset(
+    ("builtins", n)
+    for n in (
+        *("bool", "int", "float", "complex", "str", "bytes", "bytearray"),
+        *("tuple", "list", "dict", "set", "frozenset"),
+    )
 )
 
 
@@ -192,32 +184,67 @@ def read_header(path: str | os.PathLike[str]) -> CheckpointHeader:
     return _split(Path(path))[0]
 
 
+def _key(cls: type) -> tuple[str, str]:
+    """The ``(module, name)`` pickle writes for ``cls``."""
+    return cls.__module__, cls.__qualname__
+
+
 class _RestrictedUnpickler(pickle.Unpickler):
-    """Resolves only the allow-listed globals (see the module docstring)."""
+    """Resolves only ``classes`` and the numpy and builtin globals (see the module docstring)."""
+
+    def __init__(self, file: io.BytesIO, classes: Collection[type]) -> None:
+        super().__init__(file)
+        odd = [c for c in classes if not isinstance(c, type)]
+        if odd:
+            raise TypeError(f"load_checkpoint: classes must be classes, got {odd!r}")
+        self._classes = {_key(c): c for c in classes}
 
     def find_class(self, module: str, name: str) -> Any:
-        if (module, name) in _ALLOWED_GLOBALS:
+        cls = self._classes.get((module, name))
+        if cls is not None:
+            return cls  # the caller's own class: nothing is imported or looked up
+        if (module, name) in _NUMPY_GLOBALS or (module, name) in _BUILTIN_GLOBALS:
             return super().find_class(module, name)
-        package = module.split(".", 1)[0]
-        if package in _CLASS_PACKAGES and "." not in name:
-            obj = super().find_class(module, name)
-            if isinstance(obj, type):
-                return obj
-            if module in _NEAT_FUNCTION_MODULES and inspect.isfunction(obj):
-                return obj
-        raise pickle.UnpicklingError(f"global '{module}.{name}' is not allowed in a checkpoint")
+        raise pickle.UnpicklingError(
+            f"global '{module}.{name}' is not allowed in this checkpoint (not a class its state "
+            "holds: a file of older code, or a crafted one)"
+        )
+
+
+class _Recorder(pickle.Unpickler):
+    """An unpickler that notes every global it resolves (of a trusted pickle)."""
+
+    def __init__(self, file: io.BytesIO) -> None:
+        super().__init__(file)
+        self.found: list[Any] = []
+
+    def find_class(self, module: str, name: str) -> Any:
+        obj = super().find_class(module, name)
+        self.found.append(obj)
+        return obj
+
+
+def classes_in(obj: object) -> frozenset[type]:
+    """The classes pickle names to rebuild ``obj``, an object this process built and trusts
+    (e.g. the task a run was built with, which its state holds)."""
+    recorder = _Recorder(io.BytesIO(pickle.dumps(obj, protocol=5)))
+    recorder.load()
+    return frozenset(o for o in recorder.found if isinstance(o, type))
 
 
 def load_checkpoint(
     path: str | os.PathLike[str],
     expected_algorithm: str | None = None,
     expected_fingerprint: str | Sequence[str] | None = None,
+    *,
+    classes: Collection[type] = (),
 ) -> tuple[Any, dict[str, Any]]:
     """Verify and load a checkpoint: ``(state, meta)``.
 
     ``expected_fingerprint``: the one accepted, or several (the first is this run's own).
-    Raises ``CheckpointError`` when the file is missing, foreign (another algorithm or
-    fingerprint than expected), truncated, corrupt, or names a global outside the allow-list.
+    ``classes``: every class the state holds (the allow-list, with numpy's helpers and the
+    builtin value types). Raises ``CheckpointError`` when the file is missing, foreign (another
+    algorithm or fingerprint than expected), truncated, corrupt, or names any other global.
     """
     target = Path(path)
     header, payload = _split(target)
@@ -234,8 +261,9 @@ def load_checkpoint(
             f"checkpoint {target}: configuration fingerprint {header.fingerprint!r} does not "
             f"match this run's {accepted[0]!r} (another configuration or seed)"
         )
+    unpickler = _RestrictedUnpickler(io.BytesIO(payload), classes)
     try:
-        state = _RestrictedUnpickler(io.BytesIO(payload)).load()
+        state = unpickler.load()
     except pickle.UnpicklingError as exc:
         raise CheckpointError(f"checkpoint {target}: refused: {exc}") from None
     except (AttributeError, ImportError, EOFError, TypeError, ValueError) as exc:

@@ -9,14 +9,17 @@ Every method (EANT2, NEAT, the Image Jacobian, no movement) is an ``Algorithm``:
   ``(N, n_outputs)``.
 
 An algorithm is built from a frozen *params* dataclass (every field typed, with the paper's value
-as default, checked in ``__post_init__``). The registry maps a name to the algorithm's class and
-its params type, so the pipeline can derive config schemas from it, and refuses duplicate names.
+as default, checked in ``__post_init__``). The registry maps a name to the algorithm's class,
+its params type (so the pipeline can derive config schemas from it) and the classes its state
+holds (the only classes a checkpoint of it may name, ``eant2.checkpoint``); it refuses duplicate
+names. Which methods exist is decided by whoever composes them (``pipelines.methods``): the
+library knows only its own.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any, Generic, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
@@ -82,11 +85,13 @@ P = TypeVar("P")
 
 @dataclasses.dataclass(frozen=True)
 class Entry(Generic[P]):
-    """A registered method: its name, its params dataclass and the factory taking the params."""
+    """A registered method: its name, its params dataclass, the factory taking the params, and
+    ``state_classes``: every class its state (``init``/``step``) holds, the task's aside."""
 
     name: str
     params: type[P]
     factory: Callable[[P], Algorithm[Any]]
+    state_classes: tuple[type, ...] = ()
 
     def build(self, **values: Any) -> Algorithm[Any]:
         """Build the algorithm from keyword values of its params (unknown keys are an error)."""
@@ -107,16 +112,21 @@ class Registry:
         self._entries: dict[str, Entry[Any]] = {}
 
     def register(
-        self, name: str, params: type[P]
+        self, name: str, params: type[P], state_classes: Sequence[type] = ()
     ) -> Callable[[Callable[[P], Algorithm[Any]]], Callable[[P], Algorithm[Any]]]:
-        """Decorator: ``@ALGORITHMS.register("eant2", EANT2Params)`` on a class or factory."""
+        """Decorator: ``@ALGORITHMS.register("eant2", EANT2Params, (EANT2State, ...))`` on a
+        class or factory. ``state_classes``: see ``Entry`` (a state of builtins and numpy
+        values alone, e.g. ``(int, Generator)``, needs none)."""
         if not dataclasses.is_dataclass(params):
             raise TypeError(f"params of {name!r} must be a dataclass, got {params!r}")
+        classes = tuple(state_classes)
+        if not all(isinstance(c, type) for c in classes):
+            raise TypeError(f"state_classes of {name!r} must be classes, got {classes!r}")
 
         def decorate(factory: Callable[[P], Algorithm[Any]]) -> Callable[[P], Algorithm[Any]]:
             if name in self._entries:
                 raise ValueError(f"algorithm {name!r} is already registered")
-            self._entries[name] = Entry(name, params, factory)
+            self._entries[name] = Entry(name, params, factory, classes)
             return factory
 
         return decorate
@@ -142,21 +152,6 @@ class Registry:
         return dict(sorted(self._entries.items()))
 
 
-#: The project's registry. ``eant2`` registers itself on import of ``eant2.algorithm``;
-#: the baselines register on import of ``baselines`` (see ``load_all``).
+#: The project's registry: a method registers itself here when its module is imported;
+#: ``pipelines.methods`` imports every method the project ships.
 ALGORITHMS = Registry()
-
-
-def load_all() -> Registry:
-    """Import every module that registers a method and return the populated registry.
-
-    Modules that do not exist yet (a partial checkout) are skipped; import errors inside an
-    existing module propagate.
-    """
-    import importlib
-    import importlib.util
-
-    for module in ("eant2.algorithm", "baselines.jacobian", "baselines.neat"):
-        if importlib.util.find_spec(module) is not None:
-            importlib.import_module(module)
-    return ALGORITHMS

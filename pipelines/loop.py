@@ -57,6 +57,7 @@ class Job:
     seed: int
     background_writer: bool = False
     legacy_fingerprints: tuple[str, ...] = ()  # also accepted when resuming (older checkpoints)
+    checkpoint_classes: tuple[type, ...] = ()  # all its checkpoint may name (pipelines.methods)
 
 
 def _encode(points: list[Point]) -> list[list[Any]]:
@@ -146,7 +147,9 @@ def start_state(
     path = job.run_dir / CHECKPOINT
     if path.is_file():
         accepted = (job.fingerprint, *job.legacy_fingerprints)
-        state, meta = load_checkpoint(path, job.algorithm_name, accepted)
+        state, meta = load_checkpoint(
+            path, job.algorithm_name, accepted, classes=job.checkpoint_classes
+        )
         logger.extend(_decode(meta["pending"]))
         log.info("resuming from %s at generation %d", path, meta["next_generation"])
         return state, int(meta["next_generation"]), float(meta["wall_time_s"])

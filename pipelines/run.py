@@ -23,7 +23,7 @@ from omegaconf import DictConfig
 from threadpoolctl import threadpool_limits
 
 from eant2.checkpoint import CheckpointError, fingerprint
-from eant2.protocol import Task, load_all
+from eant2.protocol import Task
 from pipelines import callbacks, cli
 from pipelines.config import (
     CONF_DIR,
@@ -34,10 +34,11 @@ from pipelines.config import (
     run_identities,
     validate,
 )
+from pipelines.methods import checkpoint_classes, load_methods
 from pipelines.signals import Interrupted
 
 log = logging.getLogger("pipelines.run")
-REGISTRY = load_all()
+REGISTRY = load_methods()
 register_schemas(REGISTRY)
 
 
@@ -98,6 +99,7 @@ def run(cfg: DictConfig) -> str:
         generations=cfg.algorithm.generations,
         fingerprint=fingerprint(identity),
         legacy_fingerprints=(fingerprint(legacy),),
+        checkpoint_classes=checkpoint_classes(REGISTRY, cfg.algorithm.name, task),
         save_seconds=cfg.save_seconds,
         progress_seconds=cfg.progress_seconds,
         seed=cfg.seed,

@@ -1,5 +1,7 @@
 """Checkpoints round-trip, are written atomically, and every untrustworthy file is refused
-with one line naming it - before anything from the file is unpickled."""
+with one line naming it - before anything from the file is unpickled. A file may name only the
+classes its caller allows (exactly those its state holds), numpy's helpers and builtin values:
+any other class or function is refused before it is resolved, so nothing is constructed."""
 
 from __future__ import annotations
 
@@ -65,7 +67,8 @@ def test_round_trip_restores_state_and_meta(tmp_path: Path) -> None:
     path = tmp_path / "state.ckpt"
     state = sample_state()
     save_checkpoint(path, state, META)
-    loaded, meta = load_checkpoint(path, expected_algorithm="eant2", expected_fingerprint="abc123")
+    classes = (CMAESResult, CMAESSettings)
+    loaded, meta = load_checkpoint(path, "eant2", "abc123", classes=classes)
     assert meta == META
     assert read_header(path).algorithm == "eant2" and read_header(path).meta == META
     assert loaded["result"].fitness == -0.5 and loaded["settings"] == state["settings"]
@@ -186,15 +189,105 @@ def test_fingerprint_ignores_key_order_and_sees_values() -> None:
     assert a == b != c and len(a) == 16
 
 
-def test_neat_math_functions_load_but_neat_loaders_do_not(tmp_path: Path) -> None:
-    import neat
+def test_only_the_callers_classes_load(tmp_path: Path) -> None:
+    path = tmp_path / "state.ckpt"
+    save_checkpoint(path, sample_state(), META)
+    refused(path, "global 'eant2.cmaes.CMAESResult' is not allowed in this checkpoint")
+    with pytest.raises(TypeError, match="classes must be classes"):
+        load_checkpoint(path, classes=(CMAESResult, save_checkpoint))  # type: ignore[arg-type]
+    # a function neat-python's config holds is no class a state holds
     import neat.activations
 
+    save_checkpoint(path, (neat.activations.sigmoid_activation,), META)
+    refused(path, "global 'neat.activations.sigmoid_activation' is not allowed")
+
+
+CONSTRUCTED: list[str] = []
+
+
+class _Recorder:
+    """Records every construction: a refused file must construct nothing."""
+
+    def __init__(self, *args: Any) -> None:
+        CONSTRUCTED.append(f"{type(self).__name__}{args!r}")
+
+
+class _Call:
+    """Pickles as ``target(*args)``: how a crafted file names a class or function to run."""
+
+    def __init__(self, target: Any, *args: Any) -> None:
+        self.target, self.args = target, args
+
+    def __reduce__(self) -> Any:
+        return self.target, self.args
+
+
+def _all_declared_classes() -> tuple[type, ...]:
+    """Every class any shipped method declares its state holds (the widest real allow-list)."""
+    from pipelines.methods import load_methods
+
+    return tuple({c for e in load_methods().items().values() for c in e.state_classes})
+
+
+@pytest.mark.parametrize(
+    "target",
+    ["eant2.parallel.RayExecutor", "neat.config.Config", "_Recorder", "os.system", "eval"],
+)
+def test_any_other_class_is_refused_and_nothing_is_constructed(
+    target: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """RayExecutor(fn, ctx, 1, address) would call ray.init; neat.Config(..., filename) reads a
+    file; os.system / eval run anything. Refused with one line, whatever the real methods allow;
+    the control load (the class allowed) proves the probe records a construction."""
+    import neat
+
+    from eant2.parallel import RayExecutor
+
+    marker = tmp_path / "ran"
+    CONSTRUCTED.clear()
+    classes: dict[str, tuple[type, tuple[Any, ...]]] = {
+        "eant2.parallel.RayExecutor": (RayExecutor, (None, None, 1, "ray://attacker:10001")),
+        "neat.config.Config": (neat.config.Config, (None, None, None, None, "/etc/passwd")),
+        "_Recorder": (_Recorder, ("x",)),
+    }
+    if target in classes:
+        cls, args = classes[target]
+        if cls is not _Recorder:
+            monkeypatch.setattr(cls, "__init__", _Recorder.__init__)  # constructing records
+        payload = pickle.dumps(_Call(cls, *args))
+        name = f"{cls.__module__}.{cls.__qualname__}"
+    elif target == "os.system":
+        payload, name = pickle.dumps(_Call(os.system, f"touch {marker}")), "(posix|os).system"
+    else:
+        payload, name = pickle.dumps(_Call(eval, f"open({str(marker)!r}, 'w')")), "builtins.eval"
     path = tmp_path / "state.ckpt"
-    save_checkpoint(path, (neat.activations.sigmoid_activation, max, neat.DefaultGenome), META)
-    loaded, _ = load_checkpoint(path)
-    assert loaded == (neat.activations.sigmoid_activation, max, neat.DefaultGenome)
-    write_raw(path, pickle.dumps(neat.Checkpointer.restore_checkpoint))
-    refused(path, "global 'neat.checkpoint.Checkpointer.restore_checkpoint' is not allowed")
-    write_raw(path, pickle.dumps(eval))
-    refused(path, "global 'builtins.eval' is not allowed")
+    write_raw(path, payload)
+    refused(path, rf"refused: global '{name}' is not allowed", classes=_all_declared_classes())
+    assert CONSTRUCTED == [] and not marker.exists()
+    if target in classes:  # control: the same file, the class allowed, constructs it
+        load_checkpoint(path, classes=(classes[target][0],))
+        assert len(CONSTRUCTED) == 1
+
+
+@pytest.mark.parametrize("name", ["no_move", "jacobian", "neat"])
+def test_a_methods_checkpoint_needs_exactly_the_classes_it_declares(
+    name: str, tmp_path: Path
+) -> None:
+    """What ``pipelines.methods`` allows suffices, and every declared class is needed (EANT2's
+    checkpoint: ``test_eant2``'s resume test)."""
+    from eant2.tasks.visual_servoing import load_task
+    from pipelines.methods import checkpoint_classes, load_methods
+
+    registry, task = load_methods(), load_task()
+    algorithm = registry[name].build(**({"pop_size": 20} if name == "neat" else {}))
+    state = algorithm.init(task, np.random.default_rng(0))
+    for _ in range(3):
+        state, _ = algorithm.step(state)
+    path = tmp_path / "state.ckpt"
+    save_checkpoint(path, state, {"algorithm": name, "fingerprint": "f"})
+    classes = checkpoint_classes(registry, name, task)
+    loaded, _ = load_checkpoint(path, name, "f", classes=classes)
+    assert algorithm.step(loaded)[1] == algorithm.step(state)[1]
+    for needed in registry[name].state_classes:
+        fewer = tuple(c for c in classes if c is not needed)
+        refused(path, rf"global '{needed.__module__}\.{needed.__qualname__}'", classes=fewer)

@@ -1,9 +1,9 @@
 """Every config group and experiment composes; bad overrides fail with one line, before any run.
 
 Composition uses the real ``conf/`` through Hydra's compose API. Algorithms that have landed
-(``eant2.protocol.load_all``, each with its ``conf/algorithm/<name>.yaml``) are all covered; a
-test-only algorithm ``toy`` (its own registry in this process, a separate search path for its
-yaml) covers the machinery whatever has landed.
+(``pipelines.methods.load_methods``, each with its ``conf/algorithm/<name>.yaml``) are all
+covered; a test-only algorithm ``toy`` (its own registry in this process, a separate search
+path for its yaml) covers the machinery whatever has landed.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from hydra.errors import ConfigCompositionException
 from omegaconf import DictConfig, OmegaConf
 from pipeline_toy import run_cli, toy_search_path
 
-from eant2.protocol import ALGORITHMS, Registry, load_all
+from eant2.protocol import ALGORITHMS, Registry
 from pipelines.cli import check
 from pipelines.config import (
     CONF_DIR,
@@ -30,6 +30,7 @@ from pipelines.config import (
     run_identities,
     validate,
 )
+from pipelines.methods import load_methods
 
 EXPERIMENTS = sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml"))
 
@@ -38,7 +39,7 @@ EXPERIMENTS = sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml"))
 def registry(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Registry]:
     """The project's algorithms plus ``toy``, schemas in the ConfigStore."""
     reg = Registry()
-    for name, entry in load_all().items().items():
+    for name, entry in load_methods().items().items():
         reg.register(name, entry.params)(entry.factory)
     root = tmp_path_factory.mktemp("toyconf")
     toy_search_path(root, register_in=reg)

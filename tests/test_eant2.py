@@ -26,6 +26,7 @@ from eant2.genome import Genome
 from eant2.parallel import ProcessExecutor, WorkerFaultError
 from eant2.protocol import ALGORITHMS, METRIC_NAMES
 from eant2.tasks.visual_servoing import load_task
+from pipelines.methods import checkpoint_classes, load_methods
 
 NO_MOVE = -0.85
 SMALL = {"population_size": 4, "cma_max_iterations": 15}
@@ -177,7 +178,8 @@ def test_resume_from_a_checkpoint_continues_exactly(
             state, _ = algo.step(state)
         save_checkpoint(tmp_path / "run.ckpt", state, meta)
     del state  # "killed" after generation 2
-    restored, _ = load_checkpoint(tmp_path / "run.ckpt", "eant2", "test")
+    classes = checkpoint_classes(load_methods(), "eant2", task)  # what the pipeline allows
+    restored, _ = load_checkpoint(tmp_path / "run.ckpt", "eant2", "test", classes=classes)
     with EANT2(EANT2Params(**SMALL)) as algo:
         final, metrics = algo.step(restored)
     assert metrics == reference[1][-1]

@@ -11,9 +11,10 @@ import pytest
 from omegaconf import OmegaConf
 
 from baselines.jacobian import ImageJacobian, JacobianController, JacobianParams, NoMoveParams
-from eant2.protocol import ALGORITHMS, METRIC_NAMES, load_all
+from eant2.protocol import ALGORITHMS, METRIC_NAMES
 from eant2.tasks import geometry
 from eant2.tasks.visual_servoing import VisualServoing, load_task
+from pipelines.methods import load_methods
 
 N = 1023
 CONF = Path(__file__).resolve().parents[1] / "conf" / "algorithm"
@@ -76,7 +77,7 @@ def test_damping_is_validated(damping: object) -> None:
 
 
 def test_registry_builds_both_and_one_step_is_the_whole_method(task: VisualServoing) -> None:
-    load_all()
+    load_methods()
     assert {"jacobian", "no_move"} <= set(ALGORITHMS)
     results = {}
     for name, values in (("no_move", {}), ("jacobian", {}), ("jacobian", {"damping": 0.5})):

@@ -28,6 +28,7 @@ from baselines.neat.plan import make_plan
 from eant2.checkpoint import load_checkpoint, save_checkpoint
 from eant2.protocol import ALGORITHMS, METRIC_NAMES
 from eant2.tasks.visual_servoing import load_task
+from pipelines.methods import checkpoint_classes, load_methods
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -356,7 +357,8 @@ def test_checkpoint_resume_on_the_benchmark(task: Any, tmp_path: Path) -> None:
     state, first = run(params, task, seed=1, generations=8)
     path = tmp_path / "neat.ckpt"
     save_checkpoint(path, state, {"algorithm": "neat", "fingerprint": "test"})
-    resumed, _ = load_checkpoint(path, expected_algorithm="neat", expected_fingerprint="test")
+    classes = checkpoint_classes(load_methods(), "neat", task)  # what the pipeline allows
+    resumed, _ = load_checkpoint(path, "neat", "test", classes=classes)
     algorithm, rest = NEAT(params), []
     for _ in range(8):
         resumed, metrics = algorithm.step(resumed)

@@ -20,8 +20,9 @@ from mlflow import MlflowClient
 from mlflow.entities import Run
 from pipeline_toy import run_cli, toy_command
 
-from eant2.protocol import METRIC_NAMES, load_all
+from eant2.protocol import METRIC_NAMES
 from pipelines.config import available_algorithms
+from pipelines.methods import load_methods
 
 METRICS = (*METRIC_NAMES, "wall_time_s")
 
@@ -190,7 +191,7 @@ def test_resume_without_a_run_fails_with_one_line(tmp_path: Path) -> None:
 def test_joblib_sweep_into_a_fresh_sqlite_store(tmp_path: Path) -> None:
     """2 parallel workers, one fresh store: every child FINISHED, every history complete."""
     wanted = ("eant2", "neat", "jacobian")
-    algorithms = [a for a in wanted if a in available_algorithms(load_all())]
+    algorithms = [a for a in wanted if a in available_algorithms(load_methods())]
     assert algorithms, "no algorithm of the sweep has landed"
     env = os.environ.copy()
     env.pop("HYDRA_FULL_ERROR", None)
@@ -216,7 +217,7 @@ def test_joblib_sweep_into_a_fresh_sqlite_store(tmp_path: Path) -> None:
     assert {(c.data.tags["algorithm"], c.data.tags["seed"]) for c in children} == {
         (a, s) for a in algorithms for s in ("0", "1")
     }
-    registry = load_all()
+    registry = load_methods()
     for child in children:
         assert child.info.status == "FINISHED"
         _assert_complete(client, child, int(child.data.params["algorithm.generations"]))

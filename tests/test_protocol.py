@@ -49,3 +49,12 @@ def test_registry_errors_name_the_problem() -> None:
         registry["constant"].build(bogus=1)
     with pytest.raises(TypeError, match="must be a dataclass"):
         registry.register("other", int)
+
+
+def test_registry_keeps_the_classes_a_state_holds() -> None:
+    registry = Registry()
+    registry.register("constant", _Params, [_Params])(_Constant)
+    assert registry["constant"].state_classes == (_Params,)
+    with pytest.raises(TypeError, match="state_classes of 'other' must be classes"):
+        registry.register("other", _Params, (_Params, len))  # type: ignore[arg-type]
+    assert "other" not in registry

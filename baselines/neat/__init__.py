@@ -14,6 +14,7 @@ One concept per module:
 
 from baselines.neat.algorithm import (
     NEAT,
+    STATE_CLASSES,
     NEATParams,
     NEATState,
     compile_genome,
@@ -23,6 +24,7 @@ from baselines.neat.algorithm import (
 
 __all__ = [
     "NEAT",
+    "STATE_CLASSES",
     "NEATParams",
     "NEATState",
     "compile_genome",

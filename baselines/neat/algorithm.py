@@ -34,15 +34,26 @@ from typing import Any, TypeVar
 
 import neat
 import numpy as np
+from neat.config import ConfigParameter, DefaultClassConfig
+from neat.genes import DefaultConnectionGene, DefaultNodeGene
 from neat.genome import DefaultGenome
 from neat.innovation import InnovationTracker
-from neat.species import DefaultSpeciesSet
+from neat.reporting import ReporterSet
+from neat.species import DefaultSpeciesSet, Species
 
 from baselines.neat.config import NEATParams, ini_text, neat_config, write_ini
 from baselines.neat.evaluate import compile_genome, evaluate_genomes
 from eant2.protocol import ALGORITHMS, Controller, Metrics, Task
 
-__all__ = ["NEAT", "NEATParams", "NEATState", "compile_genome", "genome_to_dict", "write_ini"]
+__all__ = [
+    "NEAT",
+    "STATE_CLASSES",
+    "NEATParams",
+    "NEATState",
+    "compile_genome",
+    "genome_to_dict",
+    "write_ini",
+]
 
 RandomState = tuple[Any, ...]
 T = TypeVar("T")
@@ -97,11 +108,11 @@ def _detach(species: DefaultSpeciesSet) -> tuple[DefaultSpeciesSet, int]:
 
 def _copy_species(species: DefaultSpeciesSet, next_key: int) -> DefaultSpeciesSet:
     """A copy that neat-python may change in place (genomes are shared, not copied)."""
-    copied = DefaultSpeciesSet(species.species_set_config, neat.reporting.ReporterSet())
+    copied = DefaultSpeciesSet(species.species_set_config, ReporterSet())
     copied.indexer = count(next_key)
     copied.genome_to_species = dict(species.genome_to_species)
     for sid, s in species.species.items():
-        twin = neat.species.Species(s.key, s.created)
+        twin = Species(s.key, s.created)
         twin.__dict__.update(s.__dict__)
         twin.members = dict(s.members)
         twin.fitness_history = list(s.fitness_history)
@@ -139,7 +150,22 @@ def genome_to_dict(genome: DefaultGenome, params: NEATParams) -> dict[str, Any]:
     }
 
 
-@ALGORITHMS.register("neat", NEATParams)
+#: Every class a ``NEATState`` holds (the task's aside): the classes its checkpoint may name.
+STATE_CLASSES: tuple[type, ...] = (
+    NEATState,
+    NEATParams,
+    DefaultGenome,
+    DefaultNodeGene,
+    DefaultConnectionGene,
+    DefaultSpeciesSet,
+    Species,
+    DefaultClassConfig,
+    ConfigParameter,
+    ReporterSet,
+)
+
+
+@ALGORITHMS.register("neat", NEATParams, STATE_CLASSES)
 class NEAT:
     """neat-python's NEAT with the paper's settings (module docstring; ``NEATParams``)."""
 
