@@ -19,7 +19,7 @@ from eant2.mutation import (
     operator_probabilities,
     remove_connection,
 )
-from eant2.network import reference_sequence
+from eant2.network import compile, reference_sequence
 
 WITH_RECURRENT = MutationParams(add_recurrent=0.2)
 ADDING = (add_subnetwork, add_connection, add_bias, add_recurrent)
@@ -41,12 +41,20 @@ def test_any_sequence_of_mutations_from_minimal_yields_valid_genomes(
     seed: int, steps: int, n_inputs: int, n_outputs: int, recurrent: bool
 ) -> None:
     rng = np.random.default_rng(seed)
+    probe = np.random.default_rng(seed + 1)  # weights and inputs; the mutations' rng stays as is
     params = WITH_RECURRENT if recurrent else MutationParams()
     genome = minimal(n_inputs, n_outputs)
     for _ in range(steps):
         before = genome.to_dict()
         child = mutate(genome, rng, params)
-        child.validate()
+        # a valid network: the compiled evaluator and the stack interpreter both run it, and agree
+        weights, episode = probe.normal(size=len(child)), probe.normal(size=(2, 3, n_inputs))
+        np.testing.assert_allclose(
+            compile(child).forward_sequence(weights, episode),
+            reference_sequence(child.with_weights(weights), episode),
+            rtol=1e-9,
+            atol=1e-12,
+        )
         assert Genome.from_dict(child.to_dict()) == child
         assert genome.to_dict() == before  # the parent is never changed
         assert child.structure_key() != genome.structure_key()
