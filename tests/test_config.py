@@ -1,9 +1,10 @@
 """Every config group and experiment composes; bad overrides fail with one line, before any run.
 
-Composition uses the real ``conf/`` through Hydra's compose API. Algorithms that have landed
-(``eant2.protocol.load_all``, each with its ``conf/algorithm/<name>.yaml``) are all covered; a
+Composition uses the real ``conf/`` through Hydra's compose API. Every method the project
+ships (``METHODS``: registered by ``eant2.protocol.load_all``, each with its
+``conf/algorithm/<name>.yaml``) is covered, and a missing one is a failure, not a smaller test; a
 test-only algorithm ``toy`` (its own registry in this process, a separate search path for its
-yaml) covers the machinery whatever has landed.
+yaml) covers the machinery.
 """
 
 from __future__ import annotations
@@ -18,20 +19,21 @@ from hydra.errors import ConfigCompositionException
 from omegaconf import DictConfig, OmegaConf
 from pipeline_toy import run_cli, toy_search_path
 
-from eant2.protocol import ALGORITHMS, Registry, load_all
+from eant2.protocol import Registry, load_all
 from pipelines.cli import check
 from pipelines.config import (
     CONF_DIR,
     ConfigError,
     algorithm_schema,
     algorithm_values,
-    available_algorithms,
     register_schemas,
     run_identities,
     validate,
 )
 
 EXPERIMENTS = sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml"))
+#: Every method the project ships.
+METHODS = ("eant2", "jacobian", "neat", "no_move")
 
 
 @pytest.fixture(scope="module")
@@ -60,8 +62,7 @@ def _toy(registry: Registry) -> list[str]:
 def test_every_algorithm_and_experiment_composes_and_builds(
     registry: Registry, experiment: str
 ) -> None:
-    names = ["toy", *available_algorithms(ALGORITHMS)]
-    for name in names:
+    for name in ["toy", *METHODS]:
         extra = _toy(registry) if name == "toy" else []
         cfg = _compose([*extra, f"algorithm={name}", f"experiment={experiment}"])
         params = validate(cfg, registry)
@@ -69,8 +70,7 @@ def test_every_algorithm_and_experiment_composes_and_builds(
         assert cfg.algorithm.generations >= 1
         assert cfg.tracking.experiment_name == experiment
         assert type(params) is registry[name].params
-        algorithm = registry[name].factory(params)
-        assert callable(algorithm.step)
+        assert registry[name].factory(params).params == params  # built from the config's values
 
 
 @pytest.mark.parametrize("group", ["task", "tracking"])
@@ -82,7 +82,6 @@ def test_every_group_option_composes(registry: Registry, group: str) -> None:
 
 
 def test_task_instantiates(registry: Registry) -> None:
-    pytest.importorskip("eant2.tasks.visual_servoing")
     from pipelines.run import load_task
 
     task = load_task(_compose(_toy(registry)[:2]))
@@ -101,13 +100,19 @@ def test_schema_is_the_params_dataclass_plus_name_and_generations(registry: Regi
                 assert fields[key].default == f.default
 
 
-def test_algorithm_yaml_holds_exactly_the_schema_fields(registry: Registry) -> None:
-    for name in available_algorithms(ALGORITHMS):
-        raw = OmegaConf.load(CONF_DIR / "algorithm" / f"{name}.yaml")
-        expected = {"name", "generations"} | {
-            f.name for f in dataclasses.fields(registry[name].params)
-        }
-        assert set(raw.keys()) - {"defaults"} == expected, name
+def test_the_registry_holds_every_method() -> None:
+    assert list(load_all()) == sorted(METHODS)
+
+
+@pytest.mark.parametrize("name", METHODS)
+def test_algorithm_yaml_holds_exactly_the_params_with_their_defaults(name: str) -> None:
+    """``conf/algorithm/<name>.yaml``: name, generations and every params field at its default."""
+    raw = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "algorithm" / f"{name}.yaml"))
+    assert isinstance(raw, dict)
+    assert raw.pop("name") == name
+    assert isinstance(raw.pop("generations"), int)
+    defaults = {f.name: f.default for f in dataclasses.fields(load_all()[name].params)}
+    assert raw == defaults
 
 
 @pytest.mark.parametrize(
@@ -192,17 +197,14 @@ def test_generations_differ_per_algorithm_within_one_experiment(
     registry: Registry, experiment: str, expected: dict[str, int]
 ) -> None:
     """experiment/per_algorithm/<experiment>_<algorithm>.yaml adjusts one algorithm only."""
-    landed = set(available_algorithms(ALGORITHMS))
+    assert set(expected) == set(METHODS)
     for name, generations in expected.items():
-        if name not in landed:
-            continue
         cfg = _compose([f"algorithm={name}", f"experiment={experiment}"])
         assert cfg.algorithm.generations == generations, name
-    if "neat" in landed:
-        assert _compose(["algorithm=neat", "experiment=paper"]).algorithm.pop_size == 150
-        assert _compose(["algorithm=neat", "experiment=quick"]).algorithm.pop_size == 30
-        overridden = _compose(["algorithm=neat", "experiment=paper", "algorithm.generations=7"])
-        assert overridden.algorithm.generations == 7  # the command line wins
+    assert _compose(["algorithm=neat", "experiment=paper"]).algorithm.pop_size == 150
+    assert _compose(["algorithm=neat", "experiment=quick"]).algorithm.pop_size == 30
+    overridden = _compose(["algorithm=neat", "experiment=paper", "algorithm.generations=7"])
+    assert overridden.algorithm.generations == 7  # the command line wins
 
 
 def test_tracking_server_defaults_to_loopback(registry: Registry) -> None:

@@ -4,19 +4,16 @@ from __future__ import annotations
 
 import dataclasses
 import pickle
-from pathlib import Path
 
 import numpy as np
 import pytest
-from omegaconf import OmegaConf
 
-from baselines.jacobian import ImageJacobian, JacobianController, JacobianParams, NoMoveParams
+from baselines.jacobian import ImageJacobian, JacobianController, JacobianParams
 from eant2.protocol import ALGORITHMS, METRIC_NAMES, load_all
 from eant2.tasks import geometry
 from eant2.tasks.visual_servoing import VisualServoing, load_task
 
 N = 1023
-CONF = Path(__file__).resolve().parents[1] / "conf" / "algorithm"
 
 
 @pytest.fixture(scope="module")
@@ -108,14 +105,3 @@ def test_jacobian_refuses_other_tasks() -> None:
 
     with pytest.raises(ValueError, match="needs the visual-servoing task"):
         ImageJacobian(JacobianParams()).init(Other(), np.random.default_rng(0))  # type: ignore[arg-type]
-
-
-@pytest.mark.parametrize(
-    ("name", "params"), [("jacobian", JacobianParams), ("no_move", NoMoveParams)]
-)
-def test_algorithm_configs_hold_exactly_the_params_fields(name: str, params: type) -> None:
-    config = OmegaConf.to_container(OmegaConf.load(CONF / f"{name}.yaml"))
-    assert isinstance(config, dict)
-    assert config.pop("name") == name and config.pop("generations") == 1
-    defaults = {f.name: f.default for f in dataclasses.fields(params)}
-    assert config == defaults

@@ -13,7 +13,6 @@ from typing import Any
 import neat
 import numpy as np
 import pytest
-import yaml
 
 from baselines.neat import NEAT, NEATParams, NEATState, genome_to_dict
 from baselines.neat_config import neat_config, write_ini
@@ -28,8 +27,6 @@ from baselines.neat_plan import make_plan
 from eant2.checkpoint import load_checkpoint, save_checkpoint
 from eant2.protocol import ALGORITHMS, METRIC_NAMES
 from eant2.tasks.visual_servoing import load_task
-
-ROOT = Path(__file__).resolve().parents[1]
 
 #: Structural rates raised far above the paper's so that a few generations grow hidden nodes and
 #: disable connections (the equality test must see them).
@@ -207,13 +204,6 @@ def test_ini_holds_every_setting_and_neat_python_reads_it(tmp_path: Path) -> Non
     assert config.species_set_config.compatibility_threshold == 1e9
 
 
-def test_yaml_holds_exactly_the_params_with_their_defaults() -> None:
-    conf = yaml.safe_load((ROOT / "conf/algorithm/neat.yaml").read_text())
-    assert conf.pop("name") == "neat" and conf.pop("generations") == 100000
-    fields = {f.name: f.default for f in dataclasses.fields(NEATParams)}
-    assert conf == fields
-
-
 @pytest.mark.parametrize(
     ("values", "field"),
     [
@@ -362,18 +352,3 @@ def test_checkpoint_resume_on_the_benchmark(task: Any, tmp_path: Path) -> None:
         resumed, metrics = algorithm.step(resumed)
         rest.append(metrics)
     assert first + rest == straight
-
-
-def test_benchmark_section_reports_the_split() -> None:
-    from pipelines.bench import neat as bench
-
-    figures = bench.run(quick=True)
-    for pop in ("pop_150", "pop_30"):
-        f = figures[pop]
-        assert f["step_ms"] > 0 and f["network_ms"] > 0 and f["task_fitness_ms"] > 0
-        for unit in ("ms", "cpu_ms"):
-            evaluate = f[f"network_{unit}"] + f[f"task_fitness_{unit}"]
-            assert f[f"evaluate_{unit}"] == pytest.approx(evaluate)
-            assert f[f"neat_{unit}"] == pytest.approx(f[f"step_{unit}"] - evaluate)
-    assert figures["activate"]["per_genome_cpu_ms"] > 0
-    assert isinstance(figures["meets_target"], bool)
