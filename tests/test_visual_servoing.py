@@ -311,8 +311,7 @@ def test_cli_summary_and_json(task: VisualServoing) -> None:
     figures = json.loads(cli("--json").stdout)
     assert figures["train"]["jacobian"] == pytest.approx(expected.train.jacobian)
     assert figures["test"]["no_move"] == pytest.approx(expected.test.no_move)
-    assert figures["paper"]["eigenvalues"] == [1.70, 0.71, 0.13, 0.04]
-    assert len(figures["eigenvalues"]) == 10
+    assert figures["eigenvalues"] == pytest.approx(list(expected.eigenvalues), abs=1e-12)
     text = cli("--summary").stdout
     assert f"{expected.train.no_move:9.4f} {expected.test.no_move:9.4f}   -0.85" in text
     assert f"{expected.train.jacobian:9.4f} {expected.test.jacobian:9.4f}   -0.61" in text
