@@ -160,7 +160,6 @@ def test_processes_executor_gives_identical_results(
 def test_ray_executor_gives_identical_results(
     task: Any, reference: tuple[EANT2State, list[dict[str, float]], EANT2State]
 ) -> None:
-    pytest.importorskip("ray")
     _, history, final = run(task, seed=0, generations=2, executor="ray", n_workers=2)
     assert history == reference[1][:2]
     _, _, serial_two = run(task, seed=0, generations=2)
@@ -184,19 +183,61 @@ def test_resume_from_a_checkpoint_continues_exactly(
     assert summary(final) == summary(reference[2])
 
 
-def test_worker_killed_mid_job_does_not_change_the_result(task: Any) -> None:
+@dataclasses.dataclass(frozen=True)
+class _TrapTask:
+    """The benchmark, except that once ``trap / 'armed'`` exists, the first worker to evaluate it
+    writes its pid to ``trap / 'pid'`` and waits there (in the middle of a CMA-ES job) to be
+    killed. Evaluations in ``parent`` and all later ones are the benchmark's."""
+
+    task: Any
+    parent: int
+    trap: Path
+    n_inputs: int = 10
+    n_outputs: int = 3
+
+    @property
+    def inputs(self) -> Any:
+        return self.task.inputs
+
+    @property
+    def test_inputs(self) -> Any:
+        return self.task.test_inputs
+
+    def fitness(self, moves: Any) -> Any:
+        if os.getpid() != self.parent and (self.trap / "armed").exists():
+            try:
+                os.close(os.open(self.trap / "claimed", os.O_CREAT | os.O_EXCL))
+            except FileExistsError:
+                pass  # another worker was caught already
+            else:
+                (self.trap / "pid.tmp").write_text(str(os.getpid()))
+                (self.trap / "pid.tmp").replace(self.trap / "pid")
+                time.sleep(600)  # until killed
+        return self.task.fitness(moves)
+
+    def test_fitness(self, moves: Any) -> Any:
+        return self.task.test_fitness(moves)
+
+
+def test_worker_killed_mid_job_does_not_change_the_result(task: Any, tmp_path: Path) -> None:
     params = {"cma_max_iterations": 80, "population_size": 2}
     _, undisturbed, undisturbed_final = run(task, seed=3, generations=1, **params)
+    trapped = _TrapTask(task, os.getpid(), tmp_path)
     with EANT2(EANT2Params(**{**SMALL, **params, "executor": "processes"})) as algo:
-        state = algo.init(task, np.random.default_rng(3))
+        state = algo.init(trapped, np.random.default_rng(3))
         executor = algo.executor
         assert isinstance(executor, ProcessExecutor)
+        (tmp_path / "armed").touch()
         out: list[Any] = []
         runner = threading.Thread(target=lambda: out.append(algo.step(state)))
         runner.start()
-        time.sleep(0.15)  # generation 1's four CMA-ES runs (about 0.2 s each) are under way
-        os.kill(executor.worker_pids()[0], signal.SIGKILL)
-        runner.join(timeout=120)
+        # wait for the event, not for a guessed time: a worker is inside a generation-1 job
+        deadline = time.monotonic() + 120
+        while not (tmp_path / "pid").exists():
+            assert time.monotonic() < deadline and runner.is_alive(), "no worker was caught"
+            time.sleep(0.01)
+        os.kill(int((tmp_path / "pid").read_text()), signal.SIGKILL)
+        runner.join(timeout=240)
         assert not runner.is_alive()
         assert executor.restarts == 1  # the kill hit the running generation
     final, metrics = out[0]
@@ -204,11 +245,17 @@ def test_worker_killed_mid_job_does_not_change_the_result(task: Any) -> None:
     assert summary(final) == summary(undisturbed_final)
 
 
-def test_state_is_a_frozen_dataclass(
+def test_step_leaves_its_input_state_unchanged_and_repeats_exactly(
     reference: tuple[EANT2State, list[dict[str, float]], EANT2State],
 ) -> None:
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        reference[2].generation = 0  # type: ignore[misc]
+    """The state is a value: a checkpoint, or a state stepped before, steps the same again."""
+    first = reference[0]
+    before = summary(first)
+    with EANT2(EANT2Params(**SMALL)) as algo:
+        again, metrics = algo.step(first)  # the reference run stepped ``first`` already
+    assert summary(first) == before
+    assert metrics == reference[1][0]
+    assert again.generation == first.generation + 1
 
 
 def test_controller_artifact_is_the_best_genome_in_loadable_json(
