@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import joblib
 import pytest
 from threadpoolctl import threadpool_info
 
@@ -197,7 +198,6 @@ def _pool_inside_a_joblib_worker(start_method: str) -> tuple[str | None, list[in
 
 @pytest.mark.parametrize("start_method", ["forkserver", "spawn"])
 def test_process_pools_start_inside_a_joblib_worker(start_method: str) -> None:
-    joblib = pytest.importorskip("joblib")
     done = joblib.Parallel(n_jobs=2, backend="loky")(  # n_jobs=1 would run in this process
         [joblib.delayed(_pool_inside_a_joblib_worker)(start_method) for _ in range(2)]
     )
@@ -220,28 +220,35 @@ def hang_on_three(context: Path, job: int) -> int:
 @pytest.mark.parametrize("hangs", [1, 5])
 def test_a_hung_job_is_killed_after_its_timeout_and_retried(tmp_path: Path, hangs: int) -> None:
     (tmp_path / "hangs").write_text(str(hangs))
+    # Jobs take 0.3 s; the timeout is generous because a retried job's timer includes the start-up
+    # of the fresh workers, seconds on a loaded 2-core machine.
+    timeout = 5.0
     executor = ProcessExecutor(
         hang_on_three,
         tmp_path,
         n_workers=2,
         max_retries=1,
-        job_timeout=2.0,
+        job_timeout=timeout,
         describe=lambda j: f"job {j}",
     )
-    started = time.monotonic()
     try:
+        assert executor.map([0, 1]) == [0, 1]  # the workers are up before the clock starts
+        started = time.monotonic()
         if hangs == 1:  # hangs once, then finishes: the run goes on, nobody else pays
             assert executor.map(list(range(6))) == list(range(6))
             assert executor.restarts == 1
         else:  # hangs every time: named after max_retries + 1 timeouts
             with pytest.raises(
-                WorkerFaultError, match=r"^job 3: did not finish within job_timeout=2.0 s 2 times"
+                WorkerFaultError,
+                match=rf"^job 3: did not finish within job_timeout={timeout} s 2 times",
             ):
                 executor.map(list(range(6)))
+        elapsed = time.monotonic() - started
         assert executor.map([7, 8]) == [7, 8]  # usable afterwards
     finally:
         executor.close()
-    assert time.monotonic() - started < 30
+    timeouts = 1 if hangs == 1 else 2
+    assert timeouts * timeout <= elapsed < timeouts * timeout + 60  # killed at its time, no hang
 
 
 def test_a_job_timeout_is_refused_where_it_can_not_act() -> None:
