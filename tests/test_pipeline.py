@@ -1,8 +1,8 @@
 """``python -m pipelines.run`` end to end: runs, sweeps, interruption and resume, into MLflow.
 
 Every test uses its own temporary working directory, store and outputs. The toy algorithm
-(``pipeline_toy``) runs through the real CLI in a subprocess; the joblib sweep runs the project's
-algorithms that have landed.
+(``pipeline_toy``) runs through the real CLI in a subprocess; the joblib sweep runs every method
+the project ships and checks that the learners learn and the baselines hit the benchmark's figures.
 """
 
 from __future__ import annotations
@@ -21,7 +21,8 @@ from mlflow.entities import Run
 from pipeline_toy import run_cli, toy_command
 
 from eant2.protocol import METRIC_NAMES, load_all
-from pipelines.config import available_algorithms
+from eant2.tasks.summary import summarize
+from eant2.tasks.visual_servoing import load_task
 
 METRICS = (*METRIC_NAMES, "wall_time_s")
 
@@ -188,10 +189,11 @@ def test_resume_without_a_run_fails_with_one_line(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_joblib_sweep_into_a_fresh_sqlite_store(tmp_path: Path) -> None:
-    """2 parallel workers, one fresh store: every child FINISHED, every history complete."""
-    wanted = ("eant2", "neat", "jacobian")
-    algorithms = [a for a in wanted if a in available_algorithms(load_all())]
-    assert algorithms, "no algorithm of the sweep has landed"
+    """2 parallel workers, one fresh store: every child FINISHED, every history complete, the
+    learners better at their last generation than at their first and than no movement, the
+    baselines at the benchmark's figures."""
+    learners, baselines = ("eant2", "neat"), ("jacobian", "no_move")
+    algorithms = [*learners, *baselines]
     env = os.environ.copy()
     env.pop("HYDRA_FULL_ERROR", None)
     argv = [
@@ -217,9 +219,17 @@ def test_joblib_sweep_into_a_fresh_sqlite_store(tmp_path: Path) -> None:
         (a, s) for a in algorithms for s in ("0", "1")
     }
     registry = load_all()
+    figures = summarize(load_task()).train
+    expected = {"jacobian": figures.jacobian, "no_move": figures.no_move}
     for child in children:
         assert child.info.status == "FINISHED"
         _assert_complete(client, child, int(child.data.params["algorithm.generations"]))
+        name = child.data.tags["algorithm"]
+        best = [v for _, v in _history(client, child.info.run_id, "best_fitness")]
+        if name in learners:
+            assert best[-1] > best[0] and best[-1] > figures.no_move, (name, best)
+        else:
+            assert best == [pytest.approx(expected[name], abs=1e-12)], (name, best)
         artifacts = {a.path for a in client.list_artifacts(child.info.run_id)}
         assert "config.yaml" in artifacts
         if hasattr(registry[child.data.tags["algorithm"]].factory, "controller_artifact"):
