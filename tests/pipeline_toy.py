@@ -19,6 +19,9 @@ from pathlib import Path
 
 from eant2.protocol import Registry
 
+#: The checkout under test.
+ROOT = Path(__file__).resolve().parents[1]
+
 TOY_MODULE = '''
 """A test-only algorithm: fitness -1/(generation+1), for config and pipeline tests."""
 import copy
@@ -104,7 +107,9 @@ def toy_search_path(root: Path, register_in: Registry | None = None) -> list[str
 def toy_command(tmp_path: Path, *overrides: str) -> tuple[list[str], dict[str, str]]:
     """``(argv, env)`` running ``pipelines.run`` with the toy (smoke sized) from ``tmp_path``."""
     toy = toy_search_path(tmp_path / "conf")
-    env = os.environ | {"PYTHONPATH": str(tmp_path / "conf")}
+    # the code under test (this checkout), whichever copy the environment has installed
+    path = [str(tmp_path / "conf"), str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]
+    env = os.environ | {"PYTHONPATH": os.pathsep.join(path)}
     env.pop("HYDRA_FULL_ERROR", None)
     flags = [o for o in overrides if o.startswith("-")]
     rest = [o for o in overrides if not o.startswith("-")]
