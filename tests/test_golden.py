@@ -1,0 +1,47 @@
+"""Golden values: every method's short seeded history equals ``tests/golden/histories.json``
+to the last digit (nevergrad's habit; issue 14).
+
+A change of any number fails here, naming the first differing step and metric. If the change is
+intended, regenerate the file and commit it with the change that explains it:
+
+    python -m tests.golden --write        # or: make golden
+
+The settings, the data set and the comparison live in ``tests/golden/__init__.py``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import golden
+import pytest
+
+
+@pytest.fixture(scope="module")
+def document() -> dict[str, Any]:
+    stored = golden.load()
+    problem = golden.stale(stored)
+    if problem is not None:
+        pytest.fail(problem, pytrace=False)
+    return stored
+
+
+@pytest.mark.parametrize("name", sorted(golden.SETTINGS))
+def test_history_equals_the_golden_values(document: dict[str, Any], name: str) -> None:
+    stored = document["methods"][name]["history"]
+    problem = golden.first_difference(name, stored, golden.history(name))
+    if problem is not None:
+        pytest.fail(problem, pytrace=False)
+
+
+def test_a_changed_number_is_named_with_its_step_and_metric() -> None:
+    rows = [
+        {"best_fitness": -0.5, "evaluations": 10.0},
+        {"best_fitness": -0.4, "evaluations": 20.0},
+    ]
+    changed = [rows[0], {**rows[1], "best_fitness": -0.4 + 2**-54}]
+    message = golden.first_difference("m", rows, changed)
+    assert message is not None and message.startswith("m step 2 best_fitness: golden -0.4 (")
+    assert message.endswith(f"regenerate with {golden.COMMAND}")
+    assert golden.first_difference("m", rows, [dict(r) for r in rows]) is None
+    assert "1 steps, golden 2" in str(golden.first_difference("m", rows, rows[:1]))
