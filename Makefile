@@ -5,12 +5,13 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 EXPERIMENT ?= quick
 
-.PHONY: reproduce test test-fast lint bench report ui clean help
+.PHONY: reproduce test test-fast golden lint bench report ui clean help
 
 help:
 	@echo "make reproduce   quick reproduction: sweep (experiment=$(EXPERIMENT)) -> MLflow (sqlite) -> PDF report"
 	@echo "make test        lint, type-check and the whole test suite in $(VENV)"
 	@echo "make test-fast   the same without tests marked slow"
+	@echo "make golden      rewrite tests/golden/histories.json (after a change meant to move numbers)"
 	@echo "make bench       speed figures -> reports/bench.json"
 	@echo "make report      rebuild the PDF report of experiment $(EXPERIMENT) from MLflow"
 	@echo "make ui          MLflow UI on the local store (http://127.0.0.1:5000)"
@@ -31,6 +32,9 @@ test: lint
 
 test-fast: lint
 	$(BIN)/python -m pytest -m "not slow"
+
+golden: $(STAMP)
+	$(BIN)/python -m tests.golden --write
 
 bench: $(STAMP)
 	$(BIN)/python -m pipelines.bench --out reports/bench.json
