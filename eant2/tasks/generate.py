@@ -64,7 +64,8 @@ ARRAY_NAMES: tuple[str, ...] = (
 
 @dataclasses.dataclass(frozen=True)
 class Ranges:
-    """The calibrated world and sampling ranges (lengths in mm; see the module docstring)."""
+    """World and sampling ranges (lengths in mm; see the module docstring). The defaults are the
+    first calibration's (``V1``); ``V2``, the default data set's, changes seven of them."""
 
     seed: int = 2007
     n_teach: int = 29
@@ -97,8 +98,18 @@ class Ranges:
 
 #: The first calibration (three anchors; its best linear controller scores -0.217).
 V1 = Ranges()
+#: The second calibration, four anchors (``python -m eant2.tasks.calibrate --iterations 60``,
+#: seed 0 of the search; figures in ``data/visual_servoing_v2.json`` and CONVENTIONS.md).
+V2 = Ranges(
+    marker_half_size=(16.77, 13.3),
+    teach_depth=(140.7, 874.6),
+    start_depth=(212.3, 1601.0),
+    depth_ratio=(0.5, 1.635),
+    teach_margin=0.2952,
+    start_margin=0.2145,
+)
 #: Calibrated ranges by data set name (CONVENTIONS.md).
-RANGES: dict[str, Ranges] = {"v1": V1}
+RANGES: dict[str, Ranges] = {"v1": V1, "v2": V2}
 
 
 def marker_layout(ranges: Ranges) -> FloatArray:
@@ -173,8 +184,9 @@ def _start_depth_bounds(ranges: Ranges, teach_depth: FloatArray) -> tuple[FloatA
 
 
 def generate(ranges: Ranges | None = None) -> dict[str, NDArray[np.generic]]:
-    """The data set as the arrays of ``ARRAY_NAMES`` (poses: camera in the object frame)."""
-    ranges = ranges or Ranges()
+    """The data set as the arrays of ``ARRAY_NAMES`` (poses: camera in the object frame);
+    ``ranges`` default: ``V2``, the default data set's."""
+    ranges = ranges or V2
     markers = marker_layout(ranges)
     f = ranges.focal_length
     teach_seq, train_seq, test_seq = np.random.SeedSequence(ranges.seed).spawn(3)
@@ -229,7 +241,12 @@ def freeze(path: str, ranges: Ranges | None = None) -> str:
 
 
 if __name__ == "__main__":
-    import sys
+    import argparse
 
-    target = sys.argv[1] if len(sys.argv) > 1 else "eant2/tasks/data/visual_servoing.npz"
-    print(freeze(target))
+    parser = argparse.ArgumentParser(prog="python -m eant2.tasks.generate")
+    parser.add_argument("--dataset", choices=sorted(RANGES), default="v2")
+    parser.add_argument("path", nargs="?", help="npz to write (default: the shipped file)")
+    args = parser.parse_args()
+    from eant2.tasks.dataset import find_dataset
+
+    print(freeze(args.path or str(find_dataset(args.dataset).path), RANGES[args.dataset]))
