@@ -15,6 +15,8 @@ select:
   parent_run_id: null  # only the children of this multirun parent run ("latest": the newest sweep)
   algorithms: []       # only these `algorithm` tags (empty: all)
   statuses: []         # only these MLflow statuses: FINISHED, FAILED, KILLED, RUNNING, SCHEDULED
+  dataset: null        # only runs of this data set (v1, v2; runs without the tag are v1); a
+                       # report never pools two data sets: with runs of several, name one here
 
 output_dir: reports    # -> <output_dir>/<experiment>.pdf, .csv, .json
 log_to_mlflow: true    # log the three files to the parent run(s) under report/

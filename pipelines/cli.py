@@ -5,21 +5,28 @@ naming the key and what is allowed. Hydra itself prints a traceback wall and exi
 sweep it would fail only after the sweep callback has opened the store and the parent run. So
 ``check`` composes the config of every job the command line describes (a multirun's sweep of the
 command line and of ``hydra.sweeper.params``, expanded like Hydra's basic sweeper) with Hydra's
-compose API and validates it (``pipelines.config.validate``) before anything is created.
+compose API and validates it before anything is created: one path for every entry point
+(``check`` for ``pipelines.run``, ``check_command`` with ``pipelines.report.app.settings`` for
+the report).
+
+Hydra has no public API for two things this needs: parsing its own command line, and expanding a
+sweep as its basic sweeper does. Both come from ``hydra._internal`` in ``hydra_internals`` only;
+``tests/test_cli.py`` fails with a message naming that function when a Hydra upgrade changes them.
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import sys
 import typing
+from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
 from hydra import compose, initialize_config_dir
-from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
-from hydra._internal.utils import get_args_parser
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.core.override_parser.types import Override
 from hydra.errors import HydraException, MissingConfigException
 from omegaconf import DictConfig
 from omegaconf.errors import (
@@ -32,6 +39,49 @@ from omegaconf.errors import (
 from eant2.protocol import Registry
 from pipelines.config import CONF_DIR, ConfigError, available_algorithms, validate
 
+#: Checks a composed config beyond its schema; raises ``ValueError`` (or ``ConfigError``) naming
+#: the bad value. Its return value is not used.
+Validator = Callable[[DictConfig], object]
+#: Hydra's flags that run no job: the check leaves these command lines to Hydra.
+NO_JOB_FLAGS = (
+    "help",
+    "hydra_help",
+    "cfg",
+    "info",
+    "shell_completion",
+    "config_path",
+    "config_name",
+    "config_dir",
+    "experimental_rerun",
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class HydraInternals:
+    """What the check takes from Hydra's private API (see ``hydra_internals``).
+
+    ``parse_args(argv)``: Hydra's own command-line parser (``overrides``, ``multirun`` and the
+    ``NO_JOB_FLAGS``); ``split_sweep(overrides)``: the basic sweeper's expansion of parsed
+    overrides into batches of jobs (lists of ``key=value``); ``basic_sweeper``: the
+    ``hydra.sweeper._target_`` of that sweeper.
+    """
+
+    parse_args: Callable[[Sequence[str]], argparse.Namespace]
+    split_sweep: Callable[[list[Override]], list[list[list[str]]]]
+    basic_sweeper: str
+
+
+def hydra_internals() -> HydraInternals:
+    """The one place that touches ``hydra._internal`` (tested by ``tests/test_cli.py``)."""
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra._internal.utils import get_args_parser
+
+    return HydraInternals(
+        parse_args=lambda argv: get_args_parser().parse_args(list(argv)),
+        split_sweep=lambda overrides: BasicSweeper.split_arguments(overrides, None),
+        basic_sweeper=f"{BasicSweeper.__module__}.{BasicSweeper.__qualname__}",
+    )
+
 
 def fail(message: str) -> NoReturn:
     """Print ``error: <message>`` (one line) on stderr and exit with status 2."""
@@ -43,7 +93,7 @@ def fail(message: str) -> NoReturn:
 def _allowed_keys(object_type: Any) -> str:
     if dataclasses.is_dataclass(object_type):
         return ", ".join(f.name for f in dataclasses.fields(object_type))
-    return "see `python -m pipelines.run --cfg job`"
+    return "print the composed config with --cfg job"
 
 
 def _expected_type(object_type: Any, key: str) -> str | None:
@@ -53,13 +103,14 @@ def _expected_type(object_type: Any, key: str) -> str | None:
     return getattr(hint, "__name__", None) if hint is not None else None
 
 
-def describe(exc: BaseException, overrides: list[str], registry: Registry) -> str:
-    """One line for a composition error: the key, the bad value, what is allowed."""
+def describe(exc: BaseException, overrides: list[str], registry: Registry | None = None) -> str:
+    """One line for a composition error: the key, the bad value, what is allowed (``registry``:
+    the algorithms a run may choose, if the config has an ``algorithm`` group)."""
     if isinstance(exc, MissingConfigException) and exc.missing_cfg_file:
         group, _, choice = exc.missing_cfg_file.rpartition("/")
         group = group.removeprefix("schema/")
         options = list(exc.options or [])
-        if group == "algorithm":  # a yaml without a registered algorithm cannot run
+        if group == "algorithm" and registry is not None:  # a yaml without a registered one
             options = [o for o in options if o in registry] or available_algorithms(registry)
         return f"{group}={choice}: no such {group}; allowed: {', '.join(options)}"
     cause = exc.__cause__
@@ -72,18 +123,23 @@ def describe(exc: BaseException, overrides: list[str], registry: Registry) -> st
         hint = f"; expected {expected}" if expected else ""
         first = str(cause.msg).strip().splitlines()[0]
         return f"{cause.full_key}={value}: {first}{hint}"
-    text = str(exc).strip().splitlines()
-    return text[0] if text else type(exc).__name__
+    return _first_line(exc)
 
 
-def _compose(overrides: list[str], registry: Registry) -> DictConfig:
+def _compose(config_name: str, overrides: list[str], registry: Registry | None) -> DictConfig:
     try:
-        return compose("config", overrides=overrides, return_hydra_config=True)
+        return compose(config_name, overrides=overrides, return_hydra_config=True)
     except (HydraException, OmegaConfBaseException) as exc:
         raise ConfigError(describe(exc, overrides, registry)) from None
 
 
-def _jobs(overrides: list[str], multirun: bool, registry: Registry) -> list[list[str]]:
+def _jobs(
+    config_name: str,
+    overrides: list[str],
+    multirun: bool,
+    registry: Registry | None,
+    hydra: HydraInternals,
+) -> list[list[str]]:
     """The override lists of every job (one job without ``-m``)."""
     parser = OverridesParser.create()
     for line in overrides:
@@ -98,47 +154,58 @@ def _jobs(overrides: list[str], multirun: bool, registry: Registry) -> list[list
             raise ConfigError(f"{sweeps[0]} is a sweep: add -m (--multirun) to run every value")
         return [overrides]
     fixed = [str(o.input_line) for o in parsed if not o.is_sweep_override()]
-    base = _compose(fixed, registry)
-    if base.hydra.sweeper._target_ != "hydra._internal.core_plugins.basic_sweeper.BasicSweeper":
+    base = _compose(config_name, fixed, registry)
+    if base.hydra.sweeper._target_ != hydra.basic_sweeper:
         return [fixed]  # another sweeper chooses its own jobs: check the fixed part only
     params = base.hydra.sweeper.get("params") or {}
     lines = [f"{k}={v}" for k, v in params.items()] + list(overrides)
     try:
-        (batch,) = BasicSweeper.split_arguments(parser.parse_overrides(lines), None)
+        (batch,) = hydra.split_sweep(parser.parse_overrides(lines))
     except HydraException as exc:
         raise ConfigError(describe(exc, lines, registry)) from None
     return [list(job) for job in batch]
 
 
 def check(argv: list[str], registry: Registry) -> int:
-    """Compose and validate every job of ``argv``; returns how many. ``ConfigError`` if bad.
+    """``check_command`` for ``pipelines.run``: ``conf/config.yaml``, ``config.validate``."""
+    return check_command(argv, "config", lambda cfg: validate(cfg, registry), registry)
 
-    Flags that do not run jobs (``--help``, ``--cfg``, ``--info``, ...) and other config
-    directories or names are left to Hydra.
+
+def check_command(
+    argv: list[str],
+    config_name: str,
+    validator: Validator,
+    registry: Registry | None = None,
+) -> int:
+    """Compose every job of ``argv`` from ``conf/<config_name>.yaml`` and check it with
+    ``validator``;
+    returns how many jobs; ``ConfigError`` (one line) if one is bad.
+
+    ``registry``: the algorithms ``algorithm=`` may name (for the error message). Flags that run
+    no job (``NO_JOB_FLAGS``: ``--help``, ``--cfg``, ``--info``, other config directories or
+    names, ...) are left to Hydra.
     """
-    args = get_args_parser().parse_args(argv)
-    if (
-        args.help
-        or args.hydra_help
-        or args.cfg
-        or args.info
-        or args.shell_completion
-        or args.config_path
-        or args.config_name
-        or args.config_dir
-        or args.experimental_rerun
-    ):
+    hydra = hydra_internals()
+    args = hydra.parse_args(argv)
+    if any(getattr(args, flag) for flag in NO_JOB_FLAGS):
         return 0
     GlobalHydra.instance().clear()
     try:
         with initialize_config_dir(str(CONF_DIR), version_base="1.3", job_name="check"):
-            jobs = _jobs(list(args.overrides), bool(args.multirun), registry)
+            jobs = _jobs(config_name, list(args.overrides), bool(args.multirun), registry, hydra)
             for overrides in jobs:
-                cfg = _compose(overrides, registry)
+                cfg = _compose(config_name, overrides, registry)
                 try:
-                    validate(cfg, registry)
+                    validator(cfg)
                 except OmegaConfBaseException as exc:  # e.g. an interpolation that fails
                     raise ConfigError(describe(exc, overrides, registry)) from None
+                except ValueError as exc:  # ConfigError, or a settings class's own check
+                    raise ConfigError(_first_line(exc)) from None
     finally:
         GlobalHydra.instance().clear()
     return len(jobs)
+
+
+def _first_line(exc: BaseException) -> str:
+    lines = str(exc).strip().splitlines()
+    return lines[0] if lines else type(exc).__name__

@@ -1,9 +1,9 @@
 """The reporting stage (issue 7) against a synthetic experiment logged into a temporary store.
 
-The store holds what the pipeline logs (``pipelines.report_synthetic``): EANT2 (4 seeds, one
-FAILED after 7 of 15 generations), NEAT (2 seeds x 2,000 generations), the Image Jacobian and no
-movement (one generation each), under one parent run. Every check compares the report with the
-values that were logged, not with numbers the report itself produced.
+The store holds what the pipeline logs (``tests/synthetic_runs.py``): EANT2 (4 seeds,
+generations 0..15, one FAILED after 7), NEAT (2 seeds x 2,000 generations), the Image Jacobian and
+no movement (one generation each), under one parent run, all on data set v2. Every check compares
+the report with the values that were logged, not with numbers the report itself produced.
 """
 
 from __future__ import annotations
@@ -22,22 +22,24 @@ import pytest
 from matplotlib.axes import Axes
 from mlflow import MlflowClient
 from mlflow.entities import Metric
+from synthetic_runs import SyntheticExperiment, dataset_tags, log_synthetic_experiment
 
-from pipelines import report
-from pipelines.report_data import (
-    HISTORY_METRICS,
+from eant2.genome import Genome
+from pipelines import cli
+from pipelines.report import app
+from pipelines.report import build as report
+from pipelines.report.curves import Curves, PlotSettings
+from pipelines.report.data import (
     ReportError,
     Selection,
-    _long_client,
-    _long_sql,
     load_experiment,
+    one_dataset,
     open_client,
-    tidy_history,
 )
-from pipelines.report_figures import Curves, PlotSettings, figure3
-from pipelines.report_network import layout, parse_genome
-from pipelines.report_summary import algorithm_summary, reference_levels, run_summary
-from pipelines.report_synthetic import SyntheticExperiment, log_synthetic_experiment
+from pipelines.report.figures import figure3
+from pipelines.report.history import HISTORY_METRICS, _long_client, _long_sql, tidy_history
+from pipelines.report.network import from_genome, layout
+from pipelines.report.summary import algorithm_summary, reference_levels, run_summary
 
 pytestmark = [
     pytest.mark.timeout(300),
@@ -91,10 +93,12 @@ def test_history_is_every_logged_value(
     for run in store[1].runs:
         mine = data.history[data.history["run_id"] == run.run_id]
         assert mine["step"].tolist() == list(range(len(run.history["best_fitness"])))
-        assert (mine["generation"] == mine["step"] + 1).all()
+        assert mine["generation"].tolist() == run.generations
+        assert run.generations[0] == (0 if run.algorithm == "eant2" else 1)  # issue 12
         for key in HISTORY_METRICS:
             np.testing.assert_array_equal(mine[key].to_numpy(), run.history[key])
     assert data.parent_run_ids == (store[1].parent_run_id,)
+    assert (data.dataset, data.dataset_sha256) == tuple(dataset_tags("v2").values())
 
 
 def test_selection_by_parent_algorithm_and_status(store: tuple[str, SyntheticExperiment]) -> None:
@@ -104,7 +108,7 @@ def test_selection_by_parent_algorithm_and_status(store: tuple[str, SyntheticExp
     assert set(children.runs["run_id"]) == {r.run_id for r in logged.runs}
     failed = load_experiment(client, Selection("quick", statuses=("FAILED",)))
     assert failed.runs[["algorithm", "seed"]].values.tolist() == [["eant2", 3]]
-    assert len(failed.history) == 7  # the partial history, no more
+    assert failed.history["generation"].tolist() == list(range(8))  # 0..7, no more
     levels = load_experiment(client, Selection("quick", algorithms=("jacobian", "no_move")))
     assert sorted(set(levels.runs["algorithm"])) == ["jacobian", "no_move"]
 
@@ -121,6 +125,53 @@ def test_latest_selects_the_newest_sweep_only(tmp_path: Path) -> None:
     assert len(everything.runs) == 2 * len(latest.runs)
     assert set(latest.runs["run_id"]) == {r.run_id for r in newer.runs}
     assert latest.parent_run_ids == (newer.parent_run_id,)
+
+
+def test_runs_of_two_data_sets_are_never_pooled(tmp_path: Path) -> None:
+    """Issue 12: a run without the ``dataset`` tag is a v1 run that counts EANT2 from generation
+    1; the report refuses v1 and v2 runs together, in one line that says how to choose."""
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    small: dict[str, Any] = dict(
+        eant2_seeds=(0,), eant2_generations=3, neat_seeds=(), baseline_seeds=(0,), failed=None
+    )
+    old = log_synthetic_experiment(uri, "mixed", dataset=None, **small)
+    new = log_synthetic_experiment(uri, "mixed", dataset="v2", **small)
+    client = open_client(uri)
+    with pytest.raises(ReportError) as refused:
+        load_experiment(client, Selection("mixed"))
+    message = str(refused.value)
+    assert "\n" not in message
+    assert "runs of 2 data sets, which one report does not pool: v1 (3 runs), v2 (3 runs);" in (
+        message
+    )
+    assert "select.dataset=v1 or select.dataset=v2" in message
+    assert "select.parent_run_id=" in message
+    v1 = load_experiment(client, Selection("mixed", dataset="v1"))
+    assert set(v1.runs["run_id"]) == {r.run_id for r in old.runs}
+    assert (v1.dataset, v1.dataset_sha256) == ("v1", "")
+    v2 = load_experiment(client, Selection("mixed", parent_run_id=new.parent_run_id))
+    assert (v2.dataset, v2.dataset_sha256) == tuple(dataset_tags("v2").values())
+    for data, logged, first in ((v1, old, 1), (v2, new, 0)):
+        (eant2,) = (r for r in logged.runs if r.algorithm == "eant2")
+        mine = data.history[data.history["run_id"] == eant2.run_id]
+        assert mine["generation"].tolist() == eant2.generations == list(range(first, 4))
+    with pytest.raises(ReportError, match=r"no runs match \(.*; data sets present: v1, v2\)"):
+        load_experiment(client, Selection("mixed", dataset="v3"))
+    done = _cli(f"tracking.uri={uri}", "tracking.experiment_name=mixed", cwd=tmp_path)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1
+    assert done.stderr.startswith("error: tracking.experiment_name='mixed': runs of 2 data sets")
+
+
+def test_one_data_set_name_with_two_checksums_is_two_data_sets() -> None:
+    runs = pd.DataFrame(
+        {
+            "dataset": ["v2", "v2", "v2"],
+            "dataset_sha256": ["a" * 64, "b" * 64, ""],
+        }
+    )
+    assert one_dataset(runs.iloc[[0, 2]], "x") == ("v2", "a" * 64)  # no checksum: agrees
+    with pytest.raises(ReportError, match=r"x: runs of 3 data sets.*v2 with sha256 aaaaaaaaaaaa"):
+        one_dataset(runs, "x")
 
 
 def test_sql_fast_path_equals_the_public_api(store: tuple[str, SyntheticExperiment]) -> None:
@@ -167,7 +218,11 @@ def test_summary_matches_the_logged_values(
         assert row["final_best_fitness_mean"] == np.mean(finals)
         assert row["final_best_fitness_sd"] == np.std(finals, ddof=1)
     paper = {(p["algorithm"], p["metric"], p["generation"]): p for p in document["paper"]}
-    at5 = [r.history["best_fitness"][4] for r in _logged(store, "eant2") if r.status == "FINISHED"]
+    at5 = [
+        r.history["best_fitness"][r.generations.index(5)]
+        for r in _logged(store, "eant2")
+        if r.status == "FINISHED"
+    ]
     assert paper[("eant2", "best_fitness", 5)]["ours"] == np.mean(at5)
     assert paper[("eant2", "best_fitness", 5)]["paper"] == -0.27
     neat = paper[("neat", "best_fitness", 25000)]  # not reached in 2,000 generations: at 2,000
@@ -178,6 +233,7 @@ def test_summary_matches_the_logged_values(
     assert references["jacobian"]["source"] == "runs, n=3"
     pdf = outputs.pdf.read_bytes()
     assert len(re.findall(rb"/Type\s*/Page\b(?!s)", pdf)) == len(contents.pages) == 6
+    assert document["dataset"] == {"name": "v2", "sha256": dataset_tags("v2")["dataset_sha256"]}
 
 
 def test_figure3_axes(built: tuple[report.Contents, Any]) -> None:
@@ -205,7 +261,11 @@ def test_figure3_axes(built: tuple[report.Contents, Any]) -> None:
     assert sorted(ln.get_xdata()[0] for ln in _lines(fit_neat, "paper")) == [25_000, 25_000]
     assert not _lines(size_eant2, "reference:")
     failed = next(ln for ln in _lines(fit_eant2, "run:") if ln.get_linestyle() == "--")
-    assert len(failed.get_xdata()) == 7  # plotted up to where it stopped
+    assert list(failed.get_xdata()) == list(range(8))  # from generation 0 to where it stopped
+    assert min(min(ln.get_xdata()) for ln in _lines(fit_neat, "run:")) == 1
+    counting = fig.legends[0].get_title().get_text().splitlines()
+    assert counting[0].startswith("EANT2: generation 0 = the minimal network")
+    assert counting[1].startswith("NEAT: generation k = k neat-python generations")
 
 
 def test_compute_and_generalisation_axes(built: tuple[report.Contents, Any]) -> None:
@@ -234,7 +294,7 @@ def test_network_page_draws_the_best_runs_genome(
     best = max(finished, key=lambda r: r.history["best_fitness"][-1])
     page = contents.pages[5]
     assert best.run_id[:12] in page.figure.get_suptitle()
-    structure = parse_genome(best.genome)
+    structure = from_genome(Genome.from_dict(best.genome))
     ax = page.figure.axes[0]
     edges = [p for p in ax.patches if (p.get_gid() or "").startswith("edge:")]
     assert len(edges) == sum(len(links) for links in structure.links.values())
@@ -242,37 +302,37 @@ def test_network_page_draws_the_best_runs_genome(
     assert len(_lines(ax, "node:neuron")) == len(structure.links)
 
 
-def test_genome_structure_and_layout() -> None:
-    genome = {
-        "n_inputs": 2,
-        "n_outputs": 1,
-        "genes": [
-            {"kind": "neuron", "id": 0, "weight": 1.0, "arity": 3},
-            {"kind": "neuron", "id": 1, "weight": 0.5, "arity": 2},
-            {"kind": "input", "id": 0, "weight": 0.3},
-            {"kind": "bias", "weight": -0.2},
-            {"kind": "input", "id": 1, "weight": 0.1},
-            {"kind": "forward", "id": 1, "weight": 0.7},
-        ],
-    }
-    structure = parse_genome(genome)
+def test_network_structure_is_the_genomes_own_parse() -> None:
+    genome = Genome.from_dict(
+        {
+            "n_inputs": 2,
+            "n_outputs": 1,
+            "activation": {"hidden": "tanh", "output": "identity"},
+            "genes": [
+                {"kind": "neuron", "id": 0, "weight": 1.0, "arity": 3},
+                {"kind": "neuron", "id": 1, "weight": 0.5, "arity": 2},
+                {"kind": "input", "id": 0, "weight": 0.3},
+                {"kind": "bias", "weight": -0.2},
+                {"kind": "input", "id": 1, "weight": 0.1},
+                {"kind": "forward", "id": 1, "weight": 0.7},
+            ],
+        }
+    )
+    structure = from_genome(genome)
     assert structure.outputs == (0,) and structure.hidden == [1]
-    assert [link.kind for link in structure.links[0]] == ["neuron", "input", "forward"]
-    assert [link.kind for link in structure.links[1]] == ["input", "bias"]
+    assert [(k.kind, k.source, k.weight) for k in structure.links[0]] == [
+        ("neuron", 1, 0.5),
+        ("input", 1, 0.1),
+        ("forward", 1, 0.7),
+    ]
+    assert [(k.kind, k.source, k.weight) for k in structure.links[1]] == [
+        ("input", 0, 0.3),
+        ("bias", None, -0.2),
+    ]
+    assert structure.genes == len(genome) == 6
     position = layout(structure)
     assert position[("neuron", 0)][1] == 2.0 and position[("neuron", 1)][1] == 1.0
     assert position[("input", 0)][1] == position[("bias", 0)][1] == 0.0
-    bad = [
-        ({**genome, "genes": genome["genes"][:2]}, "arity"),
-        ({**genome, "n_outputs": 2}, "top-level"),
-        ({**genome, "genes": [*genome["genes"][:5], {"kind": "forward", "id": 9, "weight": 1}]},
-         "unknown"),
-        ({**genome, "genes": [{"kind": "gate", "weight": 1.0}]}, "kind"),
-        ({"genes": "x"}, "genes"),
-    ]  # fmt: skip
-    for data, word in bad:
-        with pytest.raises(ValueError, match=word):
-            parse_genome(data)
 
 
 def test_a_missing_method_leaves_no_empty_panel(built: tuple[report.Contents, Any]) -> None:
@@ -369,7 +429,7 @@ def test_no_runs_exits_2_with_one_line(
     argv = [f"tracking.uri={uri}", "tracking.experiment_name=empty", f"output_dir={tmp_path}"]
     monkeypatch.setattr(sys, "argv", ["pipelines.report", *argv])
     with pytest.raises(SystemExit) as stopped:
-        report.main()  # the Hydra app in-process: past the override check, into the stage
+        app.main()  # the Hydra app in-process: past the override check, into the stage
     assert stopped.value.code == 2
     stderr = capsys.readouterr().err
     assert stderr.startswith("error: tracking.experiment_name='empty'")
@@ -380,7 +440,8 @@ def test_no_runs_exits_2_with_one_line(
     ("override", "expected"),
     [
         ("plot.max_points=many", "plot.max_points=many: Value 'many' of type 'str'"),
-        ("colour=red", "colour=red: Key 'colour' not in 'ReportConfig'; allowed: tracking,"),
+        ("colour=red", "colour: unknown key; allowed: tracking, select, output_dir,"),
+        ("select.dataset=[v1]", "select.dataset=[v1]: Cannot convert 'list' to string"),
         ("plot.max_points=3", "plot.max_points=3: must be at least 10"),
         ("select.statuses=[DONE]", "select.statuses has ['DONE']: allowed are ['RUNNING',"),
     ],
@@ -388,8 +449,19 @@ def test_no_runs_exits_2_with_one_line(
 def test_bad_overrides_exit_2_with_one_line(
     override: str, expected: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    """The run's override check (``pipelines.cli``), here composing ``conf/report.yaml``."""
+    with pytest.raises(cli.ConfigError) as raised:
+        cli.check_command([override], "report", app.settings)
+    assert str(raised.value).startswith(expected) and "\n" not in str(raised.value)
     with pytest.raises(SystemExit) as stopped:
-        report.check_overrides([override])
+        cli.fail(str(raised.value))
     assert stopped.value.code == 2
-    stderr = capsys.readouterr().err
-    assert stderr.startswith(f"error: {expected}") and stderr.count("\n") == 1, stderr
+    assert capsys.readouterr().err == f"error: {raised.value}\n"
+
+
+def test_command_line_override_check_exits_2_before_any_store_is_opened(tmp_path: Path) -> None:
+    missing = tmp_path / "never.db"
+    done = _cli(f"tracking.uri=sqlite:///{missing}", "plot.max_points=3", cwd=tmp_path)
+    assert done.returncode == 2
+    assert done.stderr == "error: plot.max_points=3: must be at least 10\n"
+    assert not missing.exists() and list(tmp_path.iterdir()) == []

@@ -1,7 +1,7 @@
 """Report loading: full metric histories from a SQLite store, SQL fast path vs public API.
 
 Issue 7: NEAT runs log up to 100,000 steps per metric, so the report reads histories with one
-plain-column query per run (``pipelines.report_data._long_sql``) instead of
+plain-column query per run (``pipelines.report.history._long_sql``) instead of
 ``MlflowClient.get_metric_history`` (one ``Metric`` object per value). Both are timed here side by
 side (CPU seconds, one process) on one synthetic NEAT-like run of 7 metrics, tidy frame included,
 and checked to give the same frame.
@@ -18,13 +18,8 @@ import numpy as np
 from mlflow import MlflowClient
 from mlflow.entities import Metric
 
-from pipelines.report_data import (
-    HISTORY_METRICS,
-    _long_client,
-    _long_sql,
-    open_client,
-    tidy_history,
-)
+from pipelines.report.data import open_client
+from pipelines.report.history import HISTORY_METRICS, _long_client, _long_sql, tidy_history
 
 
 def _store(folder: Path, steps: int) -> tuple[str, str]:

@@ -1,22 +1,17 @@
-"""MLflow -> tidy pandas: the runs of an experiment and their full metric histories.
+"""MLflow -> tidy pandas: which runs the report covers, with their params and histories.
 
-DESIGN.md, "Tracking" and "Report"; issue 7. The pipeline logs one MLflow run per job (tags
-``algorithm``, ``seed``, ``experiment``, ``git_commit``, ``hydra_job``; children of a multirun
-carry ``mlflow.parentRunId``) with one metric value per generation (``step`` = generation,
-0-based). This module selects those runs and returns
+DESIGN.md, "Tracking" and "Report"; issues 7 and 12. The pipeline logs one MLflow run per job
+(tags ``algorithm``, ``seed``, ``experiment``, ``git_commit``, ``hydra_job``, ``dataset``,
+``dataset_sha256``, ``generation_offset``; children of a multirun carry ``mlflow.parentRunId``)
+with one metric value per generation. This module selects those runs and returns
 
 - ``runs``: one row per run (ids, tags, status, times, and every param as ``params.<key>``);
-- ``history``: one row per run x generation, one float column per metric, ``step`` (MLflow's,
-  0-based) and ``generation`` = ``step + 1`` (generations completed, the paper's counting:
-  "after 5 generations" is ``generation == 5``).
+- ``history``: one row per run x step (``pipelines.report.history``: ``generation`` is the
+  paper's count, from the run's ``generation_offset``).
 
-Loading is the slow part: a NEAT run logs up to 100,000 steps per metric. The public
-``MlflowClient.get_metric_history`` builds one Python ``Metric`` object per value; for a SQL
-store (sqlite, postgresql, mysql, mssql) we read the same rows with one plain-column query per
-run on the table of MLflow's own model ``SqlMetric``. ``python -m pipelines.bench --only report``
-(one run of 7 x 30,000 values, tidy frame included, CPU side by side): 7.2 s through the API,
-1.1 s this way (6.5x; at 7 x 100,000 values 21.7 s vs 3.7 s). Other stores (an ``mlflow server``
-over http, a file store) go through the public API. Both paths give identical frames (tested).
+A report is about one data set: runs without the ``dataset`` tag used v1 (every run before the
+tag existed); runs of different data sets are never pooled (one line names the data sets found
+and how to select one: ``select.dataset``, or ``select.parent_run_id`` for one sweep).
 """
 
 from __future__ import annotations
@@ -27,25 +22,31 @@ from collections.abc import Sequence
 from pathlib import Path
 from urllib.parse import urlparse
 
-import numpy as np
 import pandas as pd
 import requests
 import sqlalchemy as sa
 from mlflow import MlflowClient
 from mlflow.entities import Run, ViewType
 from mlflow.exceptions import MlflowException
-from mlflow.store.db.db_types import DATABASE_ENGINES
-from mlflow.store.tracking.dbmodels.models import SqlMetric
 
-from eant2.protocol import METRIC_NAMES
+from pipelines.report.history import DEFAULT_GENERATION_OFFSET, OFFSET_TAG, load_history
 
-#: Every per-generation metric the report reads (the algorithms' plus the pipeline's wall time).
-HISTORY_METRICS: tuple[str, ...] = (*METRIC_NAMES, "wall_time_s")
 #: MLflow run statuses a selection may name.
 RUN_STATUSES: tuple[str, ...] = ("RUNNING", "SCHEDULED", "FINISHED", "FAILED", "KILLED")
 PARENT_TAG = "mlflow.parentRunId"
 LATEST = "latest"  # select.parent_run_id=latest: the most recent sweep of the experiment
-_RUN_TAGS: tuple[str, ...] = ("algorithm", "seed", "experiment", "git_commit", "hydra_job")
+_RUN_TAGS: tuple[str, ...] = (
+    "algorithm",
+    "seed",
+    "experiment",
+    "git_commit",
+    "hydra_job",
+    "dataset",
+    "dataset_sha256",
+    OFFSET_TAG,
+)
+#: The data set of a run without the ``dataset`` tag (issue 12: all runs before it were v1).
+UNTAGGED_DATASET = "v1"
 
 
 class ReportError(Exception):
@@ -58,13 +59,15 @@ class Selection:
 
     ``parent_run_id``: only the children of that multirun parent (``"latest"``: of the
     experiment's most recent sweep); ``algorithms``/``statuses``:
-    only runs with these ``algorithm`` tags / MLflow statuses (empty: all).
+    only runs with these ``algorithm`` tags / MLflow statuses (empty: all); ``dataset``: only
+    runs of this data set (``None``: the one data set the other filters leave).
     """
 
     experiment_name: str
     parent_run_id: str | None = None
     algorithms: tuple[str, ...] = ()
     statuses: tuple[str, ...] = ()
+    dataset: str | None = None
 
     def __post_init__(self) -> None:
         if not self.experiment_name:
@@ -76,7 +79,8 @@ class Selection:
 
 @dataclasses.dataclass(frozen=True)
 class ExperimentData:
-    """What the report is built from (frames described in the module docstring)."""
+    """What the report is built from (frames described in the module docstring); ``dataset``
+    and ``dataset_sha256`` name the runs' one data set (the checksum "" if no run logged it)."""
 
     tracking_uri: str
     experiment_id: str
@@ -84,11 +88,8 @@ class ExperimentData:
     runs: pd.DataFrame
     history: pd.DataFrame
     parent_run_ids: tuple[str, ...]
-
-
-def is_sql_uri(uri: str) -> bool:
-    """True for the database URIs MLflow's SQLAlchemy store accepts (``sqlite:///x.db``, ...)."""
-    return urlparse(uri).scheme.split("+")[0] in DATABASE_ENGINES
+    dataset: str
+    dataset_sha256: str
 
 
 def open_client(uri: str) -> MlflowClient:
@@ -152,20 +153,56 @@ def load_experiment(client: MlflowClient, selection: Selection) -> ExperimentDat
     if runs.empty:
         raise ReportError(f"{described}: no runs with an 'algorithm' tag in {uri}")
     present = sorted(set(runs["algorithm"]))
+    datasets = sorted(set(runs["dataset"]))
     if selection.algorithms:
         runs = runs[runs["algorithm"].isin(selection.algorithms)]
     if selection.statuses:
         runs = runs[runs["status"].isin(selection.statuses)]
+    if selection.dataset is not None:
+        runs = runs[runs["dataset"] == selection.dataset]
     if runs.empty:
-        raise ReportError(f"{described}: no runs match (algorithms present: {', '.join(present)})")
+        raise ReportError(
+            f"{described}: no runs match (algorithms present: {', '.join(present)}; "
+            f"data sets present: {', '.join(datasets)})"
+        )
+    dataset, sha256 = one_dataset(runs, described)
     runs = runs.sort_values(["algorithm", "seed", "start_time"], ignore_index=True)
-    history = load_history(client, list(runs["run_id"]))
+    offsets = dict(zip(runs["run_id"], runs[OFFSET_TAG], strict=True))
+    history = load_history(client, list(runs["run_id"]), offsets=offsets)
     if history.empty:
         raise ReportError(f"{described}: {len(runs)} runs, but none has logged a metric yet")
     parents = sorted({p for p in runs["parent_run_id"] if isinstance(p, str) and p})
     if selection.parent_run_id is not None:
         parents = [selection.parent_run_id]
-    return ExperimentData(uri, experiment.experiment_id, selection, runs, history, tuple(parents))
+    return ExperimentData(
+        uri, experiment.experiment_id, selection, runs, history, tuple(parents), dataset, sha256
+    )
+
+
+def one_dataset(runs: pd.DataFrame, described: str) -> tuple[str, str]:
+    """``(name, sha256)`` of the one data set of ``runs``; ReportError naming them if several.
+
+    Two runs share a data set when their ``dataset`` tags are equal and their checksums do not
+    differ (a run without ``dataset_sha256`` agrees with any checksum of its data set's name)."""
+    sets = runs.groupby("dataset", sort=True)["dataset_sha256"]
+    checksums = {str(name): sorted(set(shas) - {""}) for name, shas in sets}
+    if len(checksums) == 1 and all(len(shas) <= 1 for shas in checksums.values()):
+        ((name, shas),) = checksums.items()
+        return name, (shas[0] if shas else "")
+    found = []
+    for name, shas in checksums.items():
+        mine = runs[runs["dataset"] == name]
+        if len(shas) <= 1:
+            found.append(f"{name} ({len(mine)} runs)")
+        else:
+            counts = mine["dataset_sha256"].replace("", "no checksum").value_counts()
+            found += [f"{name} with sha256 {str(sha)[:12]} ({n} runs)" for sha, n in counts.items()]
+    how = " or ".join(f"select.dataset={name}" for name in checksums)
+    raise ReportError(
+        f"{described}: runs of {len(found)} data sets, which one report does not pool: "
+        f"{', '.join(found)}; select one with {how}, or one sweep with "
+        "select.parent_run_id=<its parent run id>"
+    )
 
 
 def _latest_sweep(client: MlflowClient, experiment_id: str, uri: str) -> str:
@@ -190,6 +227,8 @@ def _describe(selection: Selection) -> str:
         parts.append(f"select.algorithms={list(selection.algorithms)}")
     if selection.statuses:
         parts.append(f"select.statuses={list(selection.statuses)}")
+    if selection.dataset is not None:
+        parts.append(f"select.dataset={selection.dataset!r}")
     return ", ".join(parts)
 
 
@@ -229,96 +268,10 @@ def _runs_frame(found: Sequence[Run]) -> pd.DataFrame:
     columns = ["run_id", "run_name", "status", "start_time", "end_time", "parent_run_id"]
     frame = pd.DataFrame(rows, columns=None if rows else [*columns, *_RUN_TAGS])
     frame["seed"] = pd.to_numeric(frame["seed"], errors="coerce").astype("Int64")
+    frame["dataset"] = frame["dataset"].replace("", UNTAGGED_DATASET)
+    offset = pd.to_numeric(frame[OFFSET_TAG], errors="coerce")  # "": no tag
+    frame[OFFSET_TAG] = offset.fillna(DEFAULT_GENERATION_OFFSET).astype("int64")
     for column in ("start_time", "end_time"):
         frame[column] = pd.to_datetime(frame[column], unit="ms", utc=True)
     frame["finished"] = frame["status"] == "FINISHED"
     return frame
-
-
-def load_history(
-    client: MlflowClient, run_ids: Sequence[str], keys: Sequence[str] = HISTORY_METRICS
-) -> pd.DataFrame:
-    """Full histories of ``keys`` for ``run_ids`` as one row per run x step (see module doc)."""
-    uri = client.tracking_uri
-    long = _long_sql(uri, run_ids, keys) if is_sql_uri(uri) else _long_client(client, run_ids, keys)
-    return tidy_history(long, keys)
-
-
-def _long_sql(uri: str, run_ids: Sequence[str], keys: Sequence[str]) -> pd.DataFrame:
-    """All (run_id, key, step, value, timestamp) rows, read from the SQL store's metrics table.
-
-    One query per run (the index ``(run_uuid, key, step)`` serves it), selecting plain columns
-    of the table rather than ORM entities: no per-value Python object, no repeated run id."""
-    table = SqlMetric.__table__
-    query = sa.select(
-        table.c.key, table.c.step, table.c.value, table.c.timestamp, table.c.is_nan
-    ).where(table.c.run_uuid == sa.bindparam("run"), table.c.key.in_(list(keys)))
-    engine = sa.create_engine(uri)
-    parts: list[pd.DataFrame] = []
-    try:
-        with engine.connect() as connection:
-            for run_id in run_ids:
-                part = pd.read_sql(query, connection, params={"run": run_id})
-                parts.append(part.assign(run_id=run_id))
-    finally:
-        engine.dispose()
-    long = pd.concat(parts, ignore_index=True) if parts else _empty_long()
-    # MLflow stores NaN as value 0 with is_nan set (SqlMetric.to_mlflow_entity undoes it).
-    long["value"] = long["value"].astype("float64").where(~long["is_nan"].astype(bool), np.nan)
-    return long.drop(columns="is_nan")
-
-
-def _long_client(client: MlflowClient, run_ids: Sequence[str], keys: Sequence[str]) -> pd.DataFrame:
-    """The same rows through the public API (any store: http server, file store)."""
-    parts = []
-    for run_id in run_ids:
-        for key in keys:
-            metrics = client.get_metric_history(run_id, key)
-            if not metrics:
-                continue
-            parts.append(
-                pd.DataFrame(
-                    {
-                        "run_id": run_id,
-                        "key": key,
-                        "step": np.fromiter((m.step for m in metrics), np.int64, len(metrics)),
-                        "value": np.fromiter((m.value for m in metrics), np.float64, len(metrics)),
-                        "timestamp": np.fromiter(
-                            (m.timestamp for m in metrics), np.int64, len(metrics)
-                        ),
-                    }
-                )
-            )
-    return pd.concat(parts, ignore_index=True) if parts else _empty_long()
-
-
-def _empty_long() -> pd.DataFrame:
-    return pd.DataFrame(
-        {
-            "run_id": pd.Series([], dtype="str"),
-            "key": pd.Series([], dtype="str"),
-            "step": pd.Series([], dtype="int64"),
-            "value": pd.Series([], dtype="float64"),
-            "timestamp": pd.Series([], dtype="int64"),
-            "is_nan": pd.Series([], dtype="bool"),
-        }
-    )
-
-
-def tidy_history(long: pd.DataFrame, keys: Sequence[str] = HISTORY_METRICS) -> pd.DataFrame:
-    """Long (run_id, key, step, value, timestamp) rows -> one row per run x step.
-
-    A step logged twice (a resumed run repeating a generation) keeps its latest value.
-    Columns: ``run_id``, ``step`` (int64), ``generation`` (= step + 1), one float64 per key
-    (NaN where a metric was not logged at that step). Sorted by run, then step.
-    """
-    latest = long.sort_values(["run_id", "key", "step", "timestamp"], kind="stable")
-    latest = latest.drop_duplicates(["run_id", "key", "step"], keep="last")
-    wide = latest.pivot(index=["run_id", "step"], columns="key", values="value")
-    wide = wide.reindex(columns=list(keys)).astype("float64")
-    wide.columns.name = None
-    wide = wide.reset_index()
-    wide["run_id"] = wide["run_id"].astype("str")
-    wide["step"] = wide["step"].astype("int64")
-    wide.insert(2, "generation", wide["step"] + 1)
-    return wide.sort_values(["run_id", "step"], ignore_index=True)

@@ -3,9 +3,9 @@
 DESIGN.md, "Common Genetic Encoding: the linear genome": a genome is the concatenation of the
 output neurons' sub-genomes; a neuron of arity k is followed by its k children (sub-genomes);
 other genes are inputs, biases and forward/recurrent jumpers (a jumper's ``id`` is its source
-neuron). Read back to front with a stack, as the evaluator does, the genes give each neuron its
-incoming links. This module reads the JSON form directly (``{"n_inputs", "n_outputs",
-"activation", "genes": [...]}``), so the report needs nothing but the artifact.
+neuron). The artifact (``best/genome.json``) is read by the genome's own parser
+(``eant2.genome.Genome.from_dict``, which validates it); ``from_genome`` turns the genome's
+layout (each gene's parent neuron, each neuron's level) into each neuron's incoming links.
 
 Layout: inputs (and one bias node, if any bias gene) in the bottom row, outputs in the top row,
 each hidden neuron at 1 + the deepest of its children and forward-jumper sources; neurons in a row
@@ -16,7 +16,6 @@ with |weight|.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -25,9 +24,10 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import FancyArrowPatch
 
-from pipelines.report_figures import PAGE
+from eant2.genes import KIND_NAMES
+from eant2.genome import Genome
+from pipelines.report.curves import PAGE
 
-KINDS = ("neuron", "input", "bias", "forward", "recurrent")
 EDGE_STYLE: dict[str, dict[str, Any]] = {
     "input": {"color": "#4c72b0", "ls": "-", "rad": 0.0, "alpha": 0.4, "name": "input"},
     "neuron": {"color": "#333333", "ls": "-", "rad": 0.0, "alpha": 0.85, "name": "neuron → neuron"},
@@ -48,7 +48,8 @@ class Link:
 
 @dataclasses.dataclass(frozen=True)
 class Structure:
-    """A genome as neurons with incoming links; ``outputs[j]`` is the id of output neuron j."""
+    """A genome as neurons with incoming links; ``outputs[j]`` is the id of output neuron j;
+    ``levels[n]`` the row of neuron n: 1 + the deepest neuron feeding it (inputs are row 0)."""
 
     n_inputs: int
     n_outputs: int
@@ -56,88 +57,40 @@ class Structure:
     genes: int
     links: dict[int, tuple[Link, ...]]
     outputs: tuple[int, ...]
+    levels: dict[int, int]
 
     @property
     def hidden(self) -> list[int]:
         return sorted(set(self.links) - set(self.outputs))
 
 
-def parse_genome(data: Any) -> Structure:
-    """Genome JSON -> Structure; ValueError naming the gene and what is wrong if malformed."""
-    if not isinstance(data, dict) or not isinstance(data.get("genes"), list):
-        raise ValueError("genome JSON must be an object with a 'genes' list")
-    n_inputs, n_outputs = data.get("n_inputs"), data.get("n_outputs")
-    if not isinstance(n_inputs, int) or not isinstance(n_outputs, int) or n_outputs < 1:
-        raise ValueError(f"n_inputs={n_inputs!r}, n_outputs={n_outputs!r}: need integers >= 1")
-    links: dict[int, tuple[Link, ...]] = {}
-    stack: list[Link] = []
-    for index in reversed(range(len(data["genes"]))):
-        gene = data["genes"][index]
-        kind = gene.get("kind") if isinstance(gene, dict) else None
-        weight = gene.get("weight") if isinstance(gene, dict) else None
-        if kind not in KINDS or not isinstance(weight, int | float) or not math.isfinite(weight):
-            raise ValueError(f"gene {index}: {gene!r}: need kind in {KINDS} and a finite weight")
-        source = gene.get("id")
-        if kind != "bias" and not isinstance(source, int):
-            raise ValueError(f"gene {index}: {kind} gene needs an integer 'id', got {source!r}")
-        if kind == "input" and not 0 <= source < n_inputs:
-            raise ValueError(f"gene {index}: input {source} outside 0..{n_inputs - 1}")
-        if kind == "neuron":
-            arity = gene.get("arity")
-            if not isinstance(arity, int) or not 1 <= arity <= len(stack):
-                raise ValueError(
-                    f"gene {index}: neuron {source} has arity {arity!r}; "
-                    f"1..{len(stack)} children follow it"
-                )
-            if source in links:
-                raise ValueError(f"gene {index}: neuron id {source} appears twice")
-            links[source] = tuple(stack.pop() for _ in range(arity))
-        stack.append(Link(kind, None if kind == "bias" else source, float(weight)))
-    outputs = tuple(int(k.source or 0) for k in reversed(stack) if k.kind == "neuron")
-    if len(stack) != n_outputs or len(outputs) != n_outputs:
-        raise ValueError(
-            f"the genes form {len(stack)} top-level sub-genomes, not {n_outputs} output neurons"
-        )
-    for neuron, incoming in links.items():
-        for link in incoming:
-            if link.kind in ("forward", "recurrent") and link.source not in links:
-                raise ValueError(f"neuron {neuron}: {link.kind} jumper from unknown {link.source}")
-    activation = data.get("activation") or {}
-    return Structure(n_inputs, n_outputs, dict(activation), len(data["genes"]), links, outputs)
+def from_genome(genome: Genome) -> Structure:
+    """The drawing's view of ``genome``: each neuron's children (in gene order) as its links.
 
-
-def _levels(structure: Structure) -> dict[int, int]:
-    """Depth of every neuron: 1 + the deepest neuron feeding it forward (inputs are depth 0)."""
-    level: dict[int, int] = {}
-    for start in structure.links:
-        path: set[int] = set()
-        todo = [start]
-        while todo:
-            neuron = todo[-1]
-            if neuron in level:
-                todo.pop()
-                continue
-            feeders = [
-                link.source
-                for link in structure.links[neuron]
-                if link.kind in ("neuron", "forward") and link.source is not None
-            ]
-            missing = [f for f in feeders if f not in level]
-            if not missing:
-                level[neuron] = 1 + max((level[f] for f in feeders), default=0)
-                path.discard(neuron)
-                todo.pop()
-                continue
-            if any(f in path for f in missing):
-                raise ValueError(f"neuron {neuron}: forward jumpers form a cycle")
-            path.add(neuron)
-            todo.extend(missing)
-    return level
+    The genome's own parse (``Genome.layout``) gives each gene's parent neuron and each neuron's
+    topological level, so what is drawn is what the evaluator computes."""
+    layout = genome.layout
+    links: dict[int, list[Link]] = {int(genome.id[p]): [] for p in layout.position.values()}
+    for gene, parent in enumerate(layout.parent):
+        if parent < 0:
+            continue
+        kind = KIND_NAMES[int(genome.kind[gene])]
+        source = None if kind == "bias" else int(genome.id[gene])
+        links[int(genome.id[parent])].append(Link(kind, source, float(genome.weight[gene])))
+    return Structure(
+        n_inputs=int(genome.n_inputs),
+        n_outputs=int(genome.n_outputs),
+        activation={"hidden": genome.hidden_activation, "output": genome.output_activation},
+        genes=len(genome),
+        links={neuron: tuple(incoming) for neuron, incoming in links.items()},
+        outputs=tuple(int(genome.id[root]) for root in layout.roots),
+        levels={int(neuron): 1 + int(level) for neuron, level in layout.level.items()},
+    )
 
 
 def layout(structure: Structure) -> dict[tuple[str, int], tuple[float, float]]:
     """Positions of ``("input", i)``, ``("bias", 0)``, ``("neuron", id)`` in [0, 1] x [0, top]."""
-    level = _levels(structure)
+    level = structure.levels
     top = max(level.values())  # reached by an output: a hidden neuron always has a parent
     position: dict[tuple[str, int], tuple[float, float]] = {}
     uses_bias = any(link.kind == "bias" for ls in structure.links.values() for link in ls)

@@ -1,21 +1,26 @@
 """A synthetic MLflow experiment shaped like the pipeline's, for the report's tests and demos.
 
-Issue 7 builds the report before real runs exist, so this logs what ``pipelines.run`` logs
-(PREAMBLE "MLflow conventions"): a multirun parent, one child per (algorithm, seed) with tags
-``algorithm``, ``seed``, ``experiment``, ``git_commit``, ``hydra_job`` and ``mlflow.parentRunId``,
-params (a flattened config), per-generation metrics (step = generation, 0-based), ``config.yaml``
-and, for EANT2, ``best/genome.json`` in DESIGN's genome JSON form. The curves are shaped after the
-paper's section 4.3 (EANT2 near -0.27 after 5 and -0.23 after 15 generations, NEAT flattening near
--0.35 on a log scale, the Image Jacobian -0.61, no movement -0.85) but are made up; every logged
-value is returned, so a test can check the report against them exactly.
+Test support (issue 7 built the report before real runs existed): this logs what
+``pipelines.run`` logs (PREAMBLE "MLflow conventions"): a multirun parent, one child per
+(algorithm, seed) with tags ``algorithm``, ``seed``, ``experiment``, ``git_commit``,
+``hydra_job``, ``mlflow.parentRunId`` and (issue 12) ``dataset``, ``dataset_sha256``,
+``generation_offset``, params (a flattened config), per-generation metrics, ``config.yaml`` and,
+for EANT2, ``best/genome.json`` in DESIGN's genome JSON form. EANT2 logs generation 0 (the
+minimal network) at step 0, so its steps are its generations 0..G (offset 0); the other methods
+log generation k at step k-1 (offset 1). ``dataset=None`` logs runs as they were before issue
+12: no data-set tags, no offset tag, EANT2 from generation 1 at step 0. The curves are shaped
+after the paper's section 4.3 (EANT2 near -0.27 after 5 and -0.23 after 15 generations, NEAT
+flattening near -0.35 on a log scale, the Image Jacobian -0.61, no movement -0.85) but are made
+up; every logged value is returned, so a test can check the report against them exactly.
 
-``python -m pipelines.report_synthetic --uri sqlite:///demo.db`` writes one such experiment.
+``python tests/synthetic_runs.py --uri sqlite:///demo.db`` writes one such experiment.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import json
 import time
 from pathlib import Path
@@ -27,7 +32,8 @@ from mlflow import MlflowClient
 from mlflow.entities import Metric, Param
 from numpy.typing import NDArray
 
-from pipelines.report_data import HISTORY_METRICS, PARENT_TAG
+from pipelines.report.data import PARENT_TAG
+from pipelines.report.history import HISTORY_METRICS
 
 FloatArray = NDArray[np.float64]
 _BATCH = 1000  # MLflow's limit of metrics per log_batch call
@@ -36,7 +42,8 @@ COMMIT = "5eed0000c0ffee0000000000000000000000beef"
 
 @dataclasses.dataclass(frozen=True)
 class SyntheticRun:
-    """One logged run: ``history[key]`` is ``(generations,)``, the value at each step."""
+    """One logged run: ``history[key]`` is ``(steps,)``, the value at each step; step s is
+    generation ``s + offset``."""
 
     run_id: str
     algorithm: str
@@ -44,6 +51,11 @@ class SyntheticRun:
     status: str
     history: dict[str, FloatArray]
     genome: dict[str, Any] | None
+    offset: int
+
+    @property
+    def generations(self) -> list[int]:
+        return [s + self.offset for s in range(len(self.history["best_fitness"]))]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,9 +75,12 @@ def log_synthetic_experiment(
     neat_generations: int = 2000,
     baseline_seeds: tuple[int, ...] = (0, 1, 2),
     failed: tuple[str, int, int] | None = ("eant2", 3, 7),
+    dataset: str | None = "v2",
 ) -> SyntheticExperiment:
     """Log a parent run and its children; ``failed = (algorithm, seed, generations)`` makes that
-    run stop after so many generations with status FAILED. Returns what was logged."""
+    run stop after so many generations with status FAILED; ``dataset``: the data set tag (its
+    checksum made up from the name), ``None`` for runs as before issue 12 (module docstring).
+    Returns what was logged."""
     client = MlflowClient(tracking_uri=uri)
     existing = client.get_experiment_by_name(experiment_name)
     if existing is None:
@@ -88,21 +103,30 @@ def log_synthetic_experiment(
             generations, status = failed[2], "FAILED"
         rng = np.random.default_rng(np.random.SeedSequence([seed, len(algorithm), job]))
         genome = None
+        offset = 0 if algorithm == "eant2" and dataset is not None else 1
         if algorithm == "eant2":
             genome = synthetic_genome(rng, 7 + seed % 3)
-            history = _eant2(rng, generations, planned, genome)
+            history = _eant2(rng, offset, generations, planned, genome)
         else:
             history = _CURVES[algorithm](rng, generations)
         if status != "FINISHED":
             genome = None  # a failed run never logged its best genome
-        run_id = _log_run(
-            client, experiment_id, parent_id, experiment_name, job, algorithm, seed, planned
-        )
+        tags = {
+            "algorithm": algorithm,
+            "seed": str(seed),
+            "experiment": experiment_name,
+            "git_commit": COMMIT,
+            "hydra_job": str(job),
+            PARENT_TAG: parent_id,
+        }
+        if dataset is not None:
+            tags |= dataset_tags(dataset) | {"generation_offset": str(offset)}
+        run_id = _log_run(client, experiment_id, tags, planned)
         _log_history(client, run_id, history)
         if genome is not None:
             client.log_dict(run_id, genome, "best/genome.json")
         client.set_terminated(run_id, status)
-        logged.append(SyntheticRun(run_id, algorithm, seed, status, history, genome))
+        logged.append(SyntheticRun(run_id, algorithm, seed, status, history, genome, offset))
     client.set_terminated(parent_id, "FINISHED")
     return SyntheticExperiment(experiment_name, parent_id, tuple(logged))
 
@@ -115,24 +139,13 @@ def _artifact_root(uri: str, experiment_name: str) -> str | None:
     return (Path(database).resolve().parent / "mlartifacts" / experiment_name).as_uri()
 
 
-def _log_run(
-    client: MlflowClient,
-    experiment_id: str,
-    parent_id: str,
-    experiment: str,
-    job: int,
-    algorithm: str,
-    seed: int,
-    planned: int,
-) -> str:
-    tags = {
-        "algorithm": algorithm,
-        "seed": str(seed),
-        "experiment": experiment,
-        "git_commit": COMMIT,
-        "hydra_job": str(job),
-        PARENT_TAG: parent_id,
-    }
+def dataset_tags(name: str) -> dict[str, str]:
+    """The data-set tags of a run of data set ``name`` (the checksum made up from the name)."""
+    return {"dataset": name, "dataset_sha256": hashlib.sha256(name.encode()).hexdigest()}
+
+
+def _log_run(client: MlflowClient, experiment_id: str, tags: dict[str, str], planned: int) -> str:
+    algorithm, seed, experiment = tags["algorithm"], int(tags["seed"]), tags["experiment"]
     run = client.create_run(experiment_id, tags=tags, run_name=f"{algorithm}-seed{seed}")
     run_id = run.info.run_id
     config = {
@@ -159,12 +172,13 @@ def _log_history(client: MlflowClient, run_id: str, history: dict[str, FloatArra
 
 
 def _eant2(
-    rng: np.random.Generator, generations: int, planned: int, genome: dict[str, Any]
+    rng: np.random.Generator, first: int, generations: int, planned: int, genome: dict[str, Any]
 ) -> dict[str, FloatArray]:
-    """Rises like the paper's mean (-0.27 after 5, -0.23 after 15 generations); grows from the
-    minimal 33 genes to the logged genome's size as (g / planned)^0.75 (55 / 83 in the paper)."""
-    g = np.arange(1, generations + 1, dtype=np.float64)
-    best = -0.21 - 0.30 * np.exp(-(g - 1) / 3) + rng.normal(0, 0.01) + rng.normal(0, 0.004, g.size)
+    """Generations ``first..generations``: rises like the paper's mean (-0.27 after 5, -0.23
+    after 15 generations) from about -0.51 at generation 0; grows from the minimal 33 genes to
+    the logged genome's size as (g / planned)^0.75 (55 / 83 in the paper)."""
+    g = np.arange(first, generations + 1, dtype=np.float64)
+    best = -0.21 - 0.30 * np.exp(-g / 3) + rng.normal(0, 0.01) + rng.normal(0, 0.004, g.size)
     best = np.maximum.accumulate(np.round(best, 4))
     growth = (g / planned) ** 0.75
     size = 33 + np.round((len(genome["genes"]) - 33) * growth)
@@ -262,9 +276,7 @@ def synthetic_genome(rng: np.random.Generator, n_hidden: int) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m pipelines.report_synthetic", description=__doc__
-    )
+    parser = argparse.ArgumentParser(prog="python tests/synthetic_runs.py", description=__doc__)
     parser.add_argument("--uri", default="sqlite:///mlflow-synthetic.db")
     parser.add_argument("--experiment", default="synthetic")
     parser.add_argument("--neat-generations", type=int, default=2000)

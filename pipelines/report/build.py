@@ -1,18 +1,14 @@
-"""``python -m pipelines.report tracking.experiment_name=quick`` -> reports/quick.pdf, .csv, .json.
+"""The report stage: read the selected runs, compute the summary, draw, write, log.
 
-DESIGN.md, "Report"; issue 7. Reads the runs of one MLflow experiment (optionally only one
-parent's children, some algorithms, some statuses) with their full histories
-(``report_data``), computes the summary (``report_summary``), draws the pages
-(``report_figures``, ``report_network``, ``report_pages``) and writes one multi-page PDF plus a
-CSV (one row per run) and a JSON summary into ``output_dir``, named after the experiment. The
-three files are logged to the parent run(s) of the selected runs under ``report/``.
+DESIGN.md, "Report"; issue 7. ``build_report`` reads the runs of one MLflow experiment with their
+full histories (``pipelines.report.data``), computes the summary (``pipelines.report.summary``),
+draws the pages (``figures``, ``network``, ``pages``) and writes one multi-page PDF plus a CSV
+(one row per run) and a JSON summary into ``output_dir``, named after the experiment. The three
+files are logged to the parent run(s) of the selected runs under ``report/``.
 
 Pages: title; Fig. 3 (skipped if no method has more than one generation); fitness against
 compute; training vs test fitness; summary table; the best network whose run logged
 ``best/genome.json`` (skipped if none did). A skipped page is named on the title page.
-
-Errors a user can cause (unknown experiment, no runs, bad filter, unwritable ``output_dir``, a
-bad override) end with one line on stderr and exit status 2.
 """
 
 from __future__ import annotations
@@ -25,97 +21,42 @@ import re
 import sys
 import tempfile
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
-import hydra
 import pandas as pd
-from hydra import compose, initialize_config_dir
-from hydra.core.config_store import ConfigStore
-from hydra.errors import HydraException
 from matplotlib.backends.backend_pdf import PdfPages
 from matplotlib.figure import Figure
 from mlflow import MlflowClient
 from mlflow.exceptions import MlflowException
-from omegaconf import DictConfig
-from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
 
-from pipelines import report_summary as summary
-from pipelines.config import TrackingConfig
-from pipelines.report_data import (
+from eant2.genome import Genome
+from pipelines.config import CONF_DIR
+from pipelines.report import summary
+from pipelines.report.curves import Curves, PlotSettings, style
+from pipelines.report.data import (
     ExperimentData,
     ReportError,
     Selection,
     load_experiment,
     open_client,
 )
-from pipelines.report_figures import (
-    Curves,
-    PlotSettings,
-    compute_figure,
-    figure3,
-    generalisation_figure,
-    style,
-)
-from pipelines.report_network import message_figure, network_figure, parse_genome
-from pipelines.report_pages import Meta, summary_figure, title_figure
+from pipelines.report.figures import compute_figure, figure3, generalisation_figure
+from pipelines.report.network import from_genome, message_figure, network_figure
+from pipelines.report.pages import Meta, summary_figure, title_figure
 from pipelines.tracking import git_commit
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 GENOME_ARTIFACT = "best/genome.json"
-
-
-@dataclasses.dataclass
-class SelectConfig:
-    parent_run_id: str | None = None
-    algorithms: list[str] = dataclasses.field(default_factory=list)
-    statuses: list[str] = dataclasses.field(default_factory=list)
-
-
-@dataclasses.dataclass
-class PlotConfig:
-    max_points: int = 1500
-    log_generations_above: int = 100
-
-
-@dataclasses.dataclass
-class ReportConfig:
-    """Schema of conf/report.yaml (types checked by Hydra at composition)."""
-
-    tracking: TrackingConfig = dataclasses.field(default_factory=TrackingConfig)
-    select: SelectConfig = dataclasses.field(default_factory=SelectConfig)
-    output_dir: str = "reports"
-    log_to_mlflow: bool = True
-    plot: PlotConfig = dataclasses.field(default_factory=PlotConfig)
-
-
-ConfigStore.instance().store(name="report_schema", node=ReportConfig)
 
 
 @dataclasses.dataclass(frozen=True)
 class Settings:
+    """What one report is made of: the store, the selection, where to write, how to draw."""
+
     tracking_uri: str
     selection: Selection
     output_dir: Path
     log_to_mlflow: bool
     plot: PlotSettings
-
-    @classmethod
-    def from_config(cls, cfg: DictConfig) -> Settings:
-        """Checked values (ValueError naming the key) from the composed config."""
-        select = cfg.select
-        selection = Selection(
-            str(cfg.tracking.experiment_name),
-            select.parent_run_id,
-            tuple(select.algorithms),
-            tuple(select.statuses),
-        )
-        return cls(
-            str(cfg.tracking.uri),
-            selection,
-            Path(cfg.output_dir),
-            bool(cfg.log_to_mlflow),
-            PlotSettings(cfg.plot.max_points, cfg.plot.log_generations_above),
-        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -129,9 +70,9 @@ class Contents:
     """Everything the report says, before anything is written."""
 
     meta: Meta
-    per_run: pd.DataFrame  # one row per run (report_summary.run_summary)
-    per_algorithm: pd.DataFrame  # one row per algorithm (report_summary.algorithm_summary)
-    comparison: pd.DataFrame  # the paper's values next to ours (report_summary.paper_comparison)
+    per_run: pd.DataFrame  # one row per run (summary.run_summary)
+    per_algorithm: pd.DataFrame  # one row per algorithm (summary.algorithm_summary)
+    comparison: pd.DataFrame  # the paper's values next to ours (summary.paper_comparison)
     references: tuple[summary.Reference, ...]
     pages: tuple[Page, ...]
 
@@ -172,6 +113,8 @@ def assemble(client: MlflowClient, data: ExperimentData, plot: PlotSettings) -> 
             dt.datetime.now().astimezone(),
             git_commit(CONF_DIR.parent),
             data.parent_run_ids,
+            data.dataset,
+            data.dataset_sha256,
         )
         titles = [p.title for p in pages]
         cover = title_figure(meta, per_run, references, titles, notes, plot)
@@ -194,7 +137,7 @@ def _network_page(client: MlflowClient, per_run: pd.DataFrame) -> Page | None:
                 f"(test {run['final_test_fitness']:.4f})"
             )
             try:
-                structure = parse_genome(json.loads(Path(path).read_text()))
+                structure = from_genome(Genome.from_dict(json.loads(Path(path).read_text())))
                 figure = network_figure(structure, caption)
             except ValueError as error:  # json.JSONDecodeError is a ValueError
                 print(f"report: {GENOME_ARTIFACT} of run {run['run_id']}: {error}", file=sys.stderr)
@@ -266,6 +209,7 @@ def summary_document(contents: Contents) -> dict[str, Any]:
             "generated": meta.generated.isoformat(),
             "code_commit": meta.code_commit,
             "parent_run_ids": list(meta.parent_run_ids),
+            "dataset": {"name": meta.dataset, "sha256": meta.dataset_sha256},
             "pages": [p.title for p in contents.pages],
             "references": [dataclasses.asdict(r) for r in contents.references],
             "algorithms": summary.records(contents.per_algorithm),
@@ -307,59 +251,3 @@ def build_report(settings: Settings) -> tuple[Contents, Outputs]:
             else "report: no parent run: the report is not logged to MLflow"
         )
     return contents, outputs
-
-
-def fail(message: str) -> NoReturn:
-    print(f"error: {' '.join(message.split())}", file=sys.stderr)
-    sys.exit(2)
-
-
-@hydra.main(config_path=str(CONF_DIR), config_name="report", version_base="1.3")
-def app(cfg: DictConfig) -> None:
-    try:
-        settings = Settings.from_config(cfg)
-    except ValueError as error:
-        fail(str(error))
-    try:
-        build_report(settings)
-    except ReportError as error:
-        fail(str(error))
-
-
-def check_overrides(argv: list[str]) -> None:
-    """Compose the config with the command line's overrides before Hydra runs, so a bad
-    override is one line and status 2 (Hydra prints a traceback and exits 1)."""
-    if any(a.startswith("-") for a in argv):  # --help, --cfg, -m, ...: Hydra's business
-        return
-    try:
-        with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-            Settings.from_config(compose("report", overrides=argv))
-    except (HydraException, OmegaConfBaseException) as error:
-        fail(_describe(error, argv))
-    except ValueError as error:
-        fail(str(error))
-
-
-def _describe(error: Exception, argv: list[str]) -> str:
-    """One line for a composition error: the key, the value given, what went wrong."""
-    cause = error.__cause__ if isinstance(error.__cause__, OmegaConfBaseException) else error
-    first = (str(cause).strip().splitlines() or [type(cause).__name__])[0]
-    key = getattr(cause, "full_key", None)
-    if not key:
-        return first
-    given = next((a.split("=", 1)[1] for a in argv if a.lstrip("+~").startswith(f"{key}=")), "")
-    schema = getattr(cause, "object_type", None)
-    if isinstance(cause, ConfigKeyError | ConfigAttributeError) and dataclasses.is_dataclass(
-        schema
-    ):
-        first += f"; allowed: {', '.join(f.name for f in dataclasses.fields(schema))}"
-    return f"{key}={given}: {first}"
-
-
-def main() -> None:
-    check_overrides(sys.argv[1:])
-    app()
-
-
-if __name__ == "__main__":
-    main()

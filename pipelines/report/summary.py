@@ -12,6 +12,8 @@ Choices (issue 7 leaves them open; a reader of the report needs them to be fixed
   and says so.
 - A *level* is an algorithm all of whose runs have exactly one generation (the Image Jacobian,
   no movement): drawn as a horizontal line or a point, never as a one-point curve.
+- A generation is counted as the paper counts (``pipelines.report.history``); how, per method,
+  is ``GENERATION_COUNTING``, stated on the Fig. 3 page and the title page.
 - The reference lines of Fig. 3 (no movement, Image Jacobian) take the mean final best fitness of
   those baselines' runs when the selection has them, else the paper's value; the label says which.
 """
@@ -25,7 +27,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from pipelines.report_data import HISTORY_METRICS
+from pipelines.report.history import HISTORY_METRICS
 
 ALGORITHM_ORDER: tuple[str, ...] = ("eant2", "neat", "jacobian", "no_move")
 LABELS: dict[str, str] = {
@@ -33,6 +35,13 @@ LABELS: dict[str, str] = {
     "neat": "NEAT",
     "jacobian": "Image Jacobian",
     "no_move": "no movement",
+}
+#: What generation k of a method is (issue 12), as the report states it.
+GENERATION_COUNTING: dict[str, str] = {
+    "eant2": "EANT2: generation 0 = the minimal network (3 outputs on all inputs) after CMA-ES, "
+    "generation k = the k-th exploration generation",
+    "neat": "NEAT: generation k = k neat-python generations (evaluate, then breed); "
+    "generation 1 = the best of the random first population",
 }
 #: The reference lines of Fig. 3, bottom to top.
 REFERENCE_ALGORITHMS: tuple[str, ...] = ("no_move", "jacobian")
@@ -90,6 +99,11 @@ def order(algorithms: Iterable[str]) -> list[str]:
     names = set(algorithms)
     known = [a for a in ALGORITHM_ORDER if a in names]
     return known + sorted(names - set(known))
+
+
+def generation_counting(algorithms: Iterable[str]) -> list[str]:
+    """How the generations of ``algorithms`` are counted, for those with a statement."""
+    return [GENERATION_COUNTING[a] for a in order(algorithms) if a in GENERATION_COUNTING]
 
 
 def paper_values(algorithm: str, metric: str | None = None) -> list[PaperValue]:

@@ -2,7 +2,7 @@
 
 Paper: Siebel, Krause & Sommer (DAGM 2007), section 4.3; issue 7, items 2(d) and 3. Tables are
 matplotlib tables on an empty axes; every number is formatted here, from the frames of
-``report_summary`` (which the CSV/JSON summaries hold unformatted).
+``pipelines.report.summary`` (which the CSV/JSON summaries hold unformatted).
 """
 
 from __future__ import annotations
@@ -17,14 +17,16 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from pipelines.report_data import Selection
-from pipelines.report_figures import PAGE, PlotSettings
-from pipelines.report_summary import Reference, label, order
+from pipelines.report.curves import PAGE, PlotSettings
+from pipelines.report.data import Selection
+from pipelines.report.summary import GENERATION_COUNTING, Reference, label, order
 
 MAX_LISTED = 14  # rows of the "did not finish" table; the CSV lists every run
 HOW_TO_READ = (
     "Fitness F = -RMS image error after the one move (plus badness b); 0 is perfect.",
-    "Generation n = after n generations (MLflow step n - 1), as the paper counts.",
+    "Generation n = after n generations, as the paper counts: "
+    + "; ".join(GENERATION_COUNTING.values())
+    + " (generation = MLflow step + the run's tag generation_offset: 0 for EANT2, else 1).",
     "Thin line: one run (seed); dashed, ending in x: a run that did not finish. Such "
     "runs are left out of every mean, sd and table value and listed on the summary page.",
     "Thick line and band: mean ± 1 sd over the finished runs at each generation.",
@@ -45,6 +47,8 @@ class Meta:
     generated: dt.datetime
     code_commit: str
     parent_run_ids: tuple[str, ...]
+    dataset: str
+    dataset_sha256: str
 
 
 def short_commit(commit: str) -> str:
@@ -178,11 +182,14 @@ def title_figure(
     filters = [f"parent run {selection.parent_run_id}"] if selection.parent_run_id else []
     filters += [f"algorithms {', '.join(selection.algorithms)}"] if selection.algorithms else []
     filters += [f"statuses {', '.join(selection.statuses)}"] if selection.statuses else []
+    filters += [f"data set {selection.dataset}"] if selection.dataset is not None else []
+    checksum = f"sha256 {meta.dataset_sha256[:12]}" if meta.dataset_sha256 else "no checksum logged"
     lines = [
         f"MLflow experiment: {meta.experiment_name} (id {meta.experiment_id}), "
         f"store {meta.tracking_uri}",
         f"Runs selected: {len(per_run)}" + (f" ({'; '.join(filters)})" if filters else " (all)"),
         f"Parent run(s): {', '.join(meta.parent_run_ids) or 'none'}",
+        f"Benchmark data set: {meta.dataset} ({checksum})",
         f"Runs made at commit(s): {commit_text}",
         f"Report built {meta.generated:%Y-%m-%d %H:%M %Z} by code at commit "
         f"{short_commit(meta.code_commit)}",
@@ -215,7 +222,7 @@ def title_figure(
     how = "\n".join(
         textwrap.fill(
             item.format(log_above=plot.log_generations_above),
-            72,
+            64,
             initial_indent="•  ",
             subsequent_indent="    ",
         )

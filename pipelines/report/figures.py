@@ -1,158 +1,44 @@
 """The report's plots: Fig. 3, fitness against compute, training against test fitness.
 
 Paper: Siebel, Krause & Sommer (DAGM 2007), Fig. 3 and section 4.3; DESIGN.md, "Report".
-Every function returns a ``matplotlib.figure.Figure`` (built without pyplot, so nothing global is
-opened) or ``None`` when its page has nothing to show; the app saves them, the tests inspect them.
-Artists carry a ``gid`` saying what they are (``run:<id>``, ``mean``, ``reference:<algorithm>``,
-``paper``, ``level:<algorithm>``, ``diagonal``), so a test counts lines by meaning, not by order.
-
-Drawing rules (see also ``report_summary``): x is ``generation`` = generations completed; a panel
-whose runs have more than ``log_generations_above`` generations gets a log x axis (the paper's
-NEAT panel); each run is a thin line (dashed, ending in x, if it did not finish); the mean over
-finished runs is a thick line with a +-1 sd band; curves longer than ``max_points``
-are drawn at that many (log-)evenly spaced generations plus each run's last one.
+Every function returns a ``matplotlib.figure.Figure`` or ``None`` when its page has nothing to
+show; the app saves them, the tests inspect them. The drawing rules and the shared pieces are in
+``pipelines.report.curves``; the gids added here: ``reference:<algorithm>``, ``paper``,
+``level:<algorithm>``, ``diagonal``, ``mean:training``, ``mean:test``.
 """
 
 from __future__ import annotations
 
-import contextlib
-import dataclasses
-from collections.abc import Iterator
 from typing import Any
 
-import matplotlib as mpl
 import numpy as np
-import pandas as pd
 import seaborn as sns
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from pipelines.report_summary import (
-    Reference,
+from pipelines.report.curves import (
+    METRIC_LABELS,
+    PAGE,
+    Curves,
+    PlotSettings,
+    draw_mean,
+    draw_runs,
+    generation_axis,
+    panel,
+    panel_title,
+    thin,
+)
+from pipelines.report.summary import (
     basis,
     curve_algorithms,
+    generation_counting,
     label,
+    level_algorithms,
     order,
     paper_values,
 )
-
-PAGE = (11.69, 8.27)  # A4 landscape, inches
-METRIC_LABELS = {
-    "best_fitness": "best fitness F",
-    "best_size": "best size (genes)",
-    "test_fitness": "test fitness F",
-    "evaluations": "cumulative fitness evaluations",
-    "wall_time_s": "wall-clock time [s]",
-}
-
-
-@dataclasses.dataclass(frozen=True)
-class PlotSettings:
-    max_points: int = 1500
-    log_generations_above: int = 100
-
-    def __post_init__(self) -> None:
-        if self.max_points < 10:
-            raise ValueError(f"plot.max_points={self.max_points}: must be at least 10")
-        if self.log_generations_above < 1:
-            raise ValueError(
-                f"plot.log_generations_above={self.log_generations_above}: must be at least 1"
-            )
-
-
-@dataclasses.dataclass(frozen=True)
-class Curves:
-    """What the plots read: ``history`` joined with each run's algorithm, seed and status."""
-
-    per_run: pd.DataFrame
-    history: pd.DataFrame
-    references: tuple[Reference, ...]
-    colors: dict[str, Any]
-
-    @classmethod
-    def build(
-        cls, per_run: pd.DataFrame, history: pd.DataFrame, references: list[Reference]
-    ) -> Curves:
-        columns = ["run_id", "algorithm", "seed", "finished"]
-        joined = history.merge(per_run[columns], on="run_id", how="inner", validate="many_to_one")
-        names = order([*per_run["algorithm"], *(r.algorithm for r in references)])
-        return cls(per_run, joined, tuple(references), colors(names))
-
-    def of(self, algorithm: str) -> pd.DataFrame:
-        return self.history[self.history["algorithm"] == algorithm]
-
-    def is_log(self, algorithm: str, settings: PlotSettings) -> bool:
-        return bool(self.of(algorithm)["generation"].max() > settings.log_generations_above)
-
-
-def colors(algorithms: list[str]) -> dict[str, Any]:
-    """Fixed colours (seaborn "colorblind") for the paper's methods, so every page and every
-    report agrees: EANT2 blue, NEAT orange, Image Jacobian green, no movement grey."""
-    palette = sns.color_palette("colorblind", 10)
-    fixed = {"eant2": 0, "neat": 1, "jacobian": 2, "no_move": 7}
-    spare = iter([3, 4, 5, 9, 6, 8] * (1 + len(algorithms) // 6))
-    return {a: palette[fixed[a] if a in fixed else next(spare)] for a in algorithms}
-
-
-@contextlib.contextmanager
-def style() -> Iterator[None]:
-    """seaborn's whitegrid look at paper scale, for the figures built inside (no global state)."""
-    rc = {**sns.axes_style("whitegrid"), **sns.plotting_context("paper", font_scale=1.15)}
-    with mpl.rc_context(rc):
-        yield
-
-
-def thin(frame: pd.DataFrame, log: bool, max_points: int) -> pd.DataFrame:
-    """Rows at <= ~max_points generations (geometric or even spacing) plus each run's last."""
-    generations = frame["generation"]
-    if generations.nunique() <= max_points:
-        return frame
-    top = int(generations.max())
-    grid = np.geomspace(1, top, max_points) if log else np.linspace(1, top, max_points)
-    keep = set(np.unique(np.round(grid)).astype(np.int64).tolist())
-    keep |= set(frame.groupby("run_id")["generation"].max().tolist())
-    return frame[generations.isin(keep)]
-
-
-def _runs(ax: Axes, frame: pd.DataFrame, x: str, y: str, color: Any) -> None:
-    """One thin line per run; a run that did not finish is dashed and ends in an x."""
-    for run_id, run in frame.groupby("run_id", sort=False):
-        run = run.dropna(subset=[x, y])
-        if run.empty:
-            continue
-        finished = bool(run["finished"].iloc[0])
-        ax.plot(
-            run[x],
-            run[y],
-            color=color,
-            lw=0.8,
-            alpha=0.8,
-            ls="-" if finished else "--",
-            marker="o" if len(run) == 1 else None,
-            gid=f"run:{run_id}",
-        )
-        if not finished:
-            ax.plot(run[x].iloc[-1:], run[y].iloc[-1:], "x", color=color, ms=7, mew=1.5, gid="stop")
-
-
-def _mean(ax: Axes, frame: pd.DataFrame, y: str, color: Any, gid: str = "mean", **kw: Any) -> None:
-    """Mean over runs per generation, a +-1 sd band (sample sd, as seaborn's ``errorbar="sd"``).
-
-    Aggregated with one vectorised groupby: seaborn's lineplot aggregates with a Python call per
-    x value (measured 1.3 s for one 3 x 2,000-generation panel), too slow for NEAT's histories.
-    """
-    stats = frame.groupby("generation")[y].agg(["mean", "std"]).dropna(subset=["mean"])
-    if stats.empty:
-        return
-    x = stats.index.to_numpy()
-    ax.plot(x, stats["mean"], color=color, lw=2.0, gid=gid, **kw)
-    band = ax.fill_between(
-        x, stats["mean"] - stats["std"], stats["mean"] + stats["std"], color=color, alpha=0.2, lw=0
-    )
-    band.set_gid(f"band:{gid}")
-
 
 #: On a linear generation axis, a paper value this many times beyond our last generation is
 #: marked at the axis' right edge (a star at 25,000 would squash 5 generations of data to x=0).
@@ -197,13 +83,6 @@ def _references(ax: Axes, curves: Curves) -> None:
         )
 
 
-def _generation_axis(ax: Axes, log: bool) -> None:
-    ax.set_xscale("log" if log else "linear")
-    ax.set_xlabel("generation (log scale)" if log else "generation")
-    if not log:
-        ax.xaxis.set_major_locator(mpl.ticker.MaxNLocator(integer=True))
-
-
 def _legend_handles(curves: Curves, paper: bool) -> list[Any]:
     gray = "0.35"
     handles: list[Any] = [
@@ -222,13 +101,6 @@ def _legend_handles(curves: Curves, paper: bool) -> list[Any]:
     return [handles, labels]
 
 
-def _title(per_run: pd.DataFrame, algorithm: str) -> str:
-    mine = per_run[per_run["algorithm"] == algorithm]
-    unfinished = int((~mine["finished"]).sum())
-    extra = f", {unfinished} did not finish" if unfinished else ""
-    return f"{label(algorithm)}: {len(mine)} run{'s' * (len(mine) != 1)}{extra}"
-
-
 def figure3(curves: Curves, settings: PlotSettings) -> Figure | None:
     """Fig. 3: best fitness (top) and best size (bottom) per generation, one column a method."""
     algorithms = curve_algorithms(curves.per_run)
@@ -241,24 +113,33 @@ def figure3(curves: Curves, settings: PlotSettings) -> Figure | None:
     for ax in axes[0, 1:]:
         ax.sharey(axes[0, 0])
     for column, algorithm in enumerate(algorithms):
-        log = curves.is_log(algorithm, settings)
-        frame = thin(curves.of(algorithm), log, settings.max_points)
+        frame, log = panel(curves, algorithm, settings)
         color = curves.colors[algorithm]
         for row, metric in enumerate(("best_fitness", "best_size")):
             ax = axes[row, column]
-            _runs(ax, frame, "generation", metric, color)
-            _mean(ax, frame[frame["run_id"].isin(finished)], metric, color)
+            draw_runs(ax, frame, "generation", metric, color)
+            draw_mean(ax, frame[frame["run_id"].isin(finished)], metric, color)
             if metric == "best_fitness":
                 _references(ax, curves)
             _paper_marks(ax, algorithm, metric, int(frame["generation"].max()), log)
-            _generation_axis(ax, log)
+            generation_axis(ax, log)
             ax.set_ylabel(METRIC_LABELS[metric] if column == 0 or row == 1 else "")
             if row == 0:
-                ax.set_title(_title(curves.per_run, algorithm), fontweight="bold")
+                ax.set_title(panel_title(curves.per_run, algorithm), fontweight="bold")
                 ax.set_xlabel("")
     fig.suptitle("Fig. 3 reproduced: the best individual's fitness and size per generation")
     handles, labels = _legend_handles(curves, paper=True)
-    fig.legend(handles, labels, loc="outside lower center", ncol=4, frameon=False)
+    # The legend's title says how each method's generations are counted (issue 12).
+    counting = "\n".join(generation_counting(algorithms)) or None
+    fig.legend(
+        handles,
+        labels,
+        loc="outside lower center",
+        ncol=4,
+        frameon=False,
+        title=counting,
+        title_fontsize="small",
+    )
     return fig
 
 
@@ -268,6 +149,7 @@ def compute_figure(curves: Curves, settings: PlotSettings) -> Figure:
     fig = Figure(figsize=PAGE, layout="constrained")
     axes = fig.subplots(1, 2, sharey=True, squeeze=False)[0]
     finished = set(basis(curves.per_run)["run_id"])
+    levels = set(level_algorithms(curves.per_run))
     dropped = 0
     for ax, x in zip(axes, ("evaluations", "wall_time_s"), strict=True):
         for algorithm in curves.colors:
@@ -278,7 +160,7 @@ def compute_figure(curves: Curves, settings: PlotSettings) -> Figure:
             dropped += int((~positive & frame[x].notna()).sum())
             frame = thin(frame[positive], True, settings.max_points)
             color = curves.colors[algorithm]
-            if frame["generation"].max() == 1:  # a level: one point per run, a line across
+            if algorithm in levels:  # one generation a run: one point per run, a line across
                 point = frame[frame["run_id"].isin(finished)][[x, "best_fitness"]].mean()
                 level = float(point["best_fitness"])
                 ax.plot(
@@ -292,7 +174,7 @@ def compute_figure(curves: Curves, settings: PlotSettings) -> Figure:
                 )
                 ax.axhline(level, color=color, ls=(0, (4, 2)), lw=1.0, alpha=0.7)
                 continue
-            _runs(ax, frame, x, "best_fitness", color)
+            draw_runs(ax, frame, x, "best_fitness", color)
             used = frame[frame["run_id"].isin(finished)]
             trajectory = used.groupby("generation")[[x, "best_fitness"]].mean()
             ax.plot(trajectory[x], trajectory["best_fitness"], color=color, lw=2.0, gid="mean")
@@ -317,14 +199,13 @@ def generalisation_figure(curves: Curves, settings: PlotSettings) -> Figure:
     axes = fig.subplots(1, len(algorithms) + 1, squeeze=False)[0]
     finished = basis(curves.per_run)["run_id"]
     for ax, algorithm in zip(axes, algorithms, strict=False):
-        log = curves.is_log(algorithm, settings)
-        frame = thin(curves.of(algorithm), log, settings.max_points)
+        frame, log = panel(curves, algorithm, settings)
         frame = frame[frame["run_id"].isin(finished)]
         color = curves.colors[algorithm]
-        _mean(ax, frame, "best_fitness", color, gid="mean:training")
-        _mean(ax, frame, "test_fitness", color, gid="mean:test", ls="--")
-        _generation_axis(ax, log)
-        ax.set_title(_title(curves.per_run, algorithm), fontweight="bold")
+        draw_mean(ax, frame, "best_fitness", color, gid="mean:training")
+        draw_mean(ax, frame, "test_fitness", color, gid="mean:test", ls="--")
+        generation_axis(ax, log)
+        ax.set_title(panel_title(curves.per_run, algorithm), fontweight="bold")
         ax.set_ylabel("fitness F of the best individual")
         ax.legend(
             [Line2D([], [], color=color, lw=2), Line2D([], [], color=color, lw=2, ls="--")],

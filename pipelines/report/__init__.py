@@ -1,0 +1,10 @@
+"""MLflow -> PDF report (DESIGN.md, "Report"), one module a concept; ``python -m pipelines.report``.
+
+- ``app``: the command line (config schema ``conf/report.yaml``, the Hydra app);
+- ``build``: the stage (select, summarise, draw, write the PDF, CSV and JSON, log them);
+- ``data``: which runs (experiment, parent, algorithms, statuses, one data set);
+- ``history``: their metric histories, with the generation each MLflow step is;
+- ``summary``: per-run and per-method numbers, the paper's values;
+- ``curves``, ``figures``: the plots (Fig. 3, against compute, training vs test);
+- ``network``: the best network's drawing; ``pages``: the title and summary pages.
+"""
