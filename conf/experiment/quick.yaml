@@ -1,7 +1,7 @@
 # @package _global_
-# A scaled-down reproduction: the whole `make reproduce` sweep (4 algorithms x 3 seeds) takes
-# about 4 minutes on 2 cores (measured: 3m50s of sweep and report). Per-algorithm sizes:
-# experiment/per_algorithm/quick_<algorithm>.yaml.
+# A scaled-down reproduction: the `make reproduce` sweep (4 algorithms x 3 seeds); the whole
+# `make reproduce` took 4m36s of wall-clock time from a fresh clone on 2 cores (README).
+# Per-algorithm sizes: experiment/per_algorithm/quick_<algorithm>.yaml.
 tracking:
   experiment_name: quick
 hydra:
