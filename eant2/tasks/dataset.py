@@ -46,7 +46,11 @@ DATASETS: dict[str, DataSet] = {
         "visual_servoing.npz",
         "eeb1083a32fa75a5ca61dda1f016f6033309f46895fa15b48ed61d270202d21c",
     ),
-    "v2": DataSet("v2", "visual_servoing_v2.npz", "8d1c769e5f02768053e7b977034771a88c948276b963a2addb03a9e8f13f7e5c"),
+    "v2": DataSet(
+        "v2",
+        "visual_servoing_v2.npz",
+        "8d1c769e5f02768053e7b977034771a88c948276b963a2addb03a9e8f13f7e5c",
+    ),
 }
 DEFAULT_DATASET = "v2"
 #: Checksum of the default data set.
