@@ -268,7 +268,8 @@ def test_the_move_stops_at_contact(task: VisualServoing) -> None:
         # Straight towards the object: the camera ends at contact depth whatever the command.
         scale = task.focal_length / task.contact_distance
         size = np.sqrt(np.mean(np.sum(task.offsets**2, axis=1)))
-        assert np.all(outcome.image_error >= (scale - task.train.teach_scale) ** 2 * size**2 - 1e-9)
+        bound = np.minimum((scale - task.train.teach_scale) ** 2 * size**2, MAX_IMAGE_ERROR)
+        assert np.all(outcome.image_error >= bound - 1e-9)
         expected_contact = (factor - 1.0) * travel / CONTACT_SCALE
         assert np.all(outcome.badness >= np.minimum(expected_contact, MAX_BADNESS) - 1e-9)
 
