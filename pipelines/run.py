@@ -163,6 +163,14 @@ def _hydra_main(cfg: DictConfig) -> str:
         sys.exit(128 + exc.signum)
     except CheckpointError as exc:  # a truncated, foreign or corrupt checkpoint
         cli.fail(str(exc))
+    except Exception as exc:
+        from pipelines.retry import StoreError  # MLflow loads with it: only on this path
+
+        if not isinstance(exc, StoreError):
+            raise
+        # the store stayed unreachable: what was logged stays, the checkpoint holds the rest
+        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
+        sys.exit(1)
 
 
 def main() -> None:

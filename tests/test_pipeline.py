@@ -42,10 +42,13 @@ def _history(client: MlflowClient, run_id: str, key: str) -> list[tuple[int, flo
 
 
 def _assert_complete(client: MlflowClient, run: Run, generations: int) -> None:
-    """One point per generation for every metric: no gaps, no duplicates."""
+    """One point per generation for every metric: no gaps, no duplicates. Steps are
+    ``generation - generation_offset``: EANT2 (offset 0) logs generations 0 .. generations."""
+    offset = int(run.data.tags.get("generation_offset", "1"))
     for key in METRICS:
         steps = [s for s, _ in _history(client, run.info.run_id, key)]
-        assert steps == list(range(generations)), (run.data.tags.get("algorithm"), key, steps)
+        expected = list(range(generations + 1 - offset))
+        assert steps == expected, (run.data.tags.get("algorithm"), key, steps)
 
 
 def test_a_run_logs_params_tags_metrics_and_artifacts(tmp_path: Path) -> None:
@@ -226,6 +229,12 @@ def test_joblib_sweep_into_a_fresh_sqlite_store(tmp_path: Path) -> None:
         assert child.info.status == "FINISHED"
         _assert_complete(client, child, int(child.data.params["algorithm.generations"]))
         name = child.data.tags["algorithm"]
+        assert child.data.tags["generation_offset"] == ("0" if name == "eant2" else "1")
+        assert child.data.tags["dataset"] == "v2" and child.data.params["task.dataset"] == "v2"
+        assert child.data.tags["dataset_sha256"] == load_task().sha256
+        (used,) = client.get_run(child.info.run_id).inputs.dataset_inputs
+        assert used.dataset.name == "visual_servoing-v2"
+        assert used.dataset.digest == load_task().sha256[:12]
         best = [v for _, v in _history(client, child.info.run_id, "best_fitness")]
         if name in learners:
             assert best[-1] > best[0] and best[-1] > figures.no_move, (name, best)

@@ -223,6 +223,30 @@ def record(name: str, ranges: generate.Ranges) -> dict[str, Any]:
     }
 
 
+def sensitivity(ranges: generate.Ranges, step: float = 0.01) -> dict[str, dict[str, float]]:
+    """d figure / d knob at ``ranges`` (central differences of ``step`` in the knob's search
+    coordinate, ~1 % of a length): what trades against what."""
+    x = to_vector(ranges)
+    table: dict[str, dict[str, float]] = {}
+    for i, knob in enumerate(KNOBS):
+        up, down = x.copy(), x.copy()
+        up[i] += step
+        down[i] -= step
+        # unrounded: the 4-digit rounding of from_vector would swamp a 1 % step
+        hi = figures(VisualServoing.from_arrays(generate.generate(_exact(up, ranges))))
+        lo = figures(VisualServoing.from_arrays(generate.generate(_exact(down, ranges))))
+        table[knob.name] = {name: (hi[name] - lo[name]) / (2 * step) for name, _, _ in ANCHORS}
+    return table
+
+
+def _exact(x: FloatArray, base: generate.Ranges) -> generate.Ranges:
+    values = dataclasses.asdict(base)
+    for knob, xi in zip(KNOBS, x, strict=True):
+        knob.put(values, knob.from_x(float(xi)))
+    fields: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+    return generate.Ranges(**fields)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m eant2.tasks.calibrate", description=__doc__)
     parser.add_argument("--iterations", type=int, default=60, help="CMA-ES iterations")
@@ -230,9 +254,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--evaluate", choices=sorted(generate.RANGES), help="only print a shipped setting's figures"
     )
+    parser.add_argument(
+        "--sensitivity",
+        action="store_true",
+        help="with --evaluate: d anchor / d knob (per unit of the knob's log or logit)",
+    )
     parser.add_argument("--write", type=Path, help="freeze the best point into this folder")
     parser.add_argument("--name", default="v2", help="data set name for --write")
     args = parser.parse_args(argv)
+    if args.evaluate and args.sensitivity:
+        table = sensitivity(generate.RANGES[args.evaluate])
+        names = [name for name, _, _ in ANCHORS]
+        print(f"{'knob':20s}" + "".join(f"{n:>10s}" for n in names))
+        for knob, row in table.items():
+            print(f"{knob:20s}" + "".join(f"{row[n]:10.4f}" for n in names))
+        return 0
     if args.evaluate:
         ranges = generate.RANGES[args.evaluate]
     else:
