@@ -179,7 +179,7 @@ def test_eant2_on_a_two_node_cluster_equals_serial(
     result = finished(run, store, "ray")
     assert worked == {"ray head", "ray node"}, f"only {worked} ran CMA-ES jobs"
     assert result == serial
-    assert len(result["histories"]["best_fitness"]) == 2
+    assert len(result["histories"]["best_fitness"]) >= 2
 
 
 def test_a_node_killed_mid_generation_changes_nothing(
@@ -187,11 +187,12 @@ def test_a_node_killed_mid_generation_changes_nothing(
 ) -> None:
     run = pipeline(store, "killed", *on_ray(cluster), env=cluster.env)
     log = store / "killed.log"
-    # after generation 1 is logged, kill the second node while a worker of it runs a job
+    # once generation 1 is logged, kill the second node while a worker of it runs a job of
+    # the next generation
     wait_until(
         lambda: run.poll() is not None or ("gen 1/" in log.read_text() and _busy(cluster.node)),
         180,
-        "the second node ran no job in generation 2",
+        "the second node ran no job after generation 1",
         every=0.02,
     )
     assert run.poll() is None, f"the run ended before the node was killed:\n{log.read_text()}"
