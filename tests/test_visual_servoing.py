@@ -261,6 +261,9 @@ def test_random_and_non_finite_moves_give_finite_fitness(task: VisualServoing) -
 
 def test_the_move_stops_at_contact(task: VisualServoing) -> None:
     travel = task.depths - task.contact_distance
+    # Only where the object is within the workspace's reach (v2's far start poses are not).
+    within = travel <= MAX_MOVE
+    assert within.mean() > 0.5
     for factor in (1.0, 2.0, 50.0):
         moves = np.zeros((N, 3))
         moves[:, 2] = factor * travel
@@ -269,7 +272,7 @@ def test_the_move_stops_at_contact(task: VisualServoing) -> None:
         scale = task.focal_length / task.contact_distance
         size = np.sqrt(np.mean(np.sum(task.offsets**2, axis=1)))
         bound = np.minimum((scale - task.train.teach_scale) ** 2 * size**2, MAX_IMAGE_ERROR)
-        assert np.all(outcome.image_error >= bound - 1e-9)
+        assert np.all(outcome.image_error[within] >= bound[within] - 1e-9)
         expected_contact = (factor - 1.0) * travel / CONTACT_SCALE
         assert np.all(outcome.badness >= np.minimum(expected_contact, MAX_BADNESS) - 1e-9)
 
