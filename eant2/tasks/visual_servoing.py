@@ -59,6 +59,8 @@ __all__ = [
     "VisualServoing",
     "default_path",
     "load_task",
+    "stop_at_contact",
+    "workspace",
 ]
 
 VISIBILITY_SCALE = 1.0  # mm outside the sensor for a visibility badness of 1/4 per marker
@@ -68,6 +70,31 @@ REACH_SCALE = 100.0  # mm beyond the workspace per unit of reach badness
 MAX_BADNESS = 10.0
 MAX_IMAGE_ERROR = 100.0  # mm^2: cap of the per-task mean squared marker error
 REACH_LIMIT = MAX_MOVE + REACH_SCALE * MAX_BADNESS  # commanded moves beyond: maximal badness
+
+
+def workspace(
+    moves: FloatArray,
+) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]] | None:
+    """Moves (..., N, 3) clipped to the workspace: None if all lie inside (the common case),
+    else ``(executed, reach badness (..., N), finite (..., N))``; NaN executes as 0."""
+    if moves.max() <= MAX_MOVE and moves.min() >= -MAX_MOVE:  # common; False if any NaN
+        return None
+    finite = np.isfinite(moves[..., 0]) & np.isfinite(moves[..., 1]) & np.isfinite(moves[..., 2])
+    # Beyond REACH_LIMIT the badness is capped anyway: clipping there keeps sums finite.
+    commanded = np.nan_to_num(np.clip(moves, -REACH_LIMIT, REACH_LIMIT), copy=False)
+    executed = np.clip(commanded, -MAX_MOVE, MAX_MOVE)
+    excess = np.abs(commanded) - np.abs(executed)
+    reach = (excess[..., 0] + excess[..., 1] + excess[..., 2]) / REACH_SCALE
+    return executed, reach, finite
+
+
+def stop_at_contact(
+    travel: FloatArray, dx: FloatArray, dy: FloatArray, dz: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The move stops at contact: scaled by t along its line, it ends at depth ``travel``
+    (the depth left before contact, (N,)); a move with ``dz <= travel`` is unchanged."""
+    t = travel / np.maximum(dz, travel)
+    return t * dx, t * dy, np.minimum(dz, travel)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -218,17 +245,10 @@ class VisualServoing:
         moves = np.asarray(moves, dtype=np.float64)
         if moves.shape[-2:] != (s.n_tasks, 3):
             raise ValueError(f"moves must have shape (..., {s.n_tasks}, 3), got {moves.shape}")
-        if moves.max() <= MAX_MOVE and moves.min() >= -MAX_MOVE:  # common; False if any NaN
+        clipped = workspace(moves)
+        if clipped is None:
             return self._outcome(s, moves, None, None)
-        finite = (
-            np.isfinite(moves[..., 0]) & np.isfinite(moves[..., 1]) & np.isfinite(moves[..., 2])
-        )
-        # Beyond REACH_LIMIT the badness is capped anyway: clipping there keeps sums finite.
-        commanded = np.nan_to_num(np.clip(moves, -REACH_LIMIT, REACH_LIMIT), copy=False)
-        executed = np.clip(commanded, -MAX_MOVE, MAX_MOVE)
-        excess = np.abs(commanded) - np.abs(executed)
-        reach = (excess[..., 0] + excess[..., 1] + excess[..., 2]) / REACH_SCALE
-        return self._outcome(s, executed, reach, finite)
+        return self._outcome(s, *clipped)
 
     def _outcome(
         self,
@@ -249,9 +269,7 @@ class VisualServoing:
         if dz.max() > s.min_travel:  # some task may touch the object
             badness = dz - s.travel  # commanded penetration (mm) where > 0
             if badness.max() > 0.0:
-                # The move stops at contact: scaled by t along its line, it ends at depth travel.
-                t = s.travel / np.maximum(dz, s.travel)
-                dx, dy, dz = t * dx, t * dy, np.minimum(dz, s.travel)
+                dx, dy, dz = stop_at_contact(s.travel, dx, dy, dz)
                 np.maximum(badness, 0.0, out=badness)
                 badness *= 1.0 / CONTACT_SCALE
             else:
