@@ -220,13 +220,20 @@ def generate(ranges: Ranges | None = None) -> dict[str, NDArray[np.generic]]:
     }
 
 
-def checksum(arrays: dict[str, NDArray[np.generic]]) -> str:
-    """sha256 over name, dtype, shape and bytes of each array in ``ARRAY_NAMES`` order.
+def image_noise(seed: int, shape: tuple[int, ...]) -> FloatArray:
+    """Standard normal draws of shape ``shape`` from ``SeedSequence(seed)``: the frozen image
+    noise of the test sets with noise (``eant2.tasks.testsets``; scaled there by its sd)."""
+    return np.random.default_rng(np.random.SeedSequence(seed)).standard_normal(shape)
+
+
+def checksum(arrays: dict[str, NDArray[np.generic]], names: tuple[str, ...] = ARRAY_NAMES) -> str:
+    """sha256 over name, dtype, shape and bytes of each array in ``names`` order (default
+    ``ARRAY_NAMES``; a test set with noise adds its noise array).
 
     Independent of the npz container (whose zip entries carry timestamps).
     """
     digest = hashlib.sha256()
-    for name in ARRAY_NAMES:
+    for name in names:
         value = np.ascontiguousarray(arrays[name])
         digest.update(f"{name}|{value.dtype.str}|{value.shape}|".encode())
         digest.update(value.tobytes())

@@ -1,0 +1,149 @@
+"""Frozen test sets beyond the paper's (issue 16): unseen teach poses, and image noise.
+
+The paper's test set reuses the 29 teach poses of training and sees exact image features. Two
+further files of v2's family (same arrays, same generator ``eant2.tasks.generate``, own seeds;
+``eant2/tasks/data/CONVENTIONS.md``, "Test sets beyond the paper") ask how far a controller
+generalises:
+
+- ``v2-unseen`` (``visual_servoing_v2_unseen.npz``): ``generate(V2)`` with seed ``UNSEEN_SEED``
+  instead of 2007, i.e. 29 new teach poses drawn from v2's ranges and 2 x 1023 new start poses
+  paired with them; both of its sets are unseen, its test set is the one to quote.
+- ``v2-noise-0.005`` and ``v2-noise-0.02`` (one file, ``visual_servoing_v2_noise.npz``): v2's
+  arrays unchanged plus ``test_noise`` (``NOISE_STEPS``, 1023, 8), standard normal draws of seed
+  ``NOISE_SEED``, stored as arrays (not as a seed) so a score never depends on numpy's
+  generator staying the same; the checksum covers them. The set of sd ``s`` (mm) adds
+  ``s * test_noise[k - 1]`` to the current image features ``y`` of the test start poses at step
+  k of a closed loop (step 1: the one-step fitness): the controller sees the noisy features
+  (image error ``y* - y``, the two diagonals, and for the Image Jacobian the interaction matrix;
+  the teach image ``y*`` and the depth stay exact), the fitness is measured on the true ones.
+  Both levels share the draws (common random numbers: they differ by the sd alone). Only the
+  test start poses carry noise; the set evaluates the test set only.
+
+``load_scenario(name)`` takes these names and those of ``dataset.DATASETS``; ``load_task()`` and
+its default are untouched. ``python -m eant2.tasks.testsets [--write]`` regenerates the files
+(prints the checksums; ``--write`` overwrites the shipped files).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.resources
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from eant2.tasks import generate
+from eant2.tasks.dataset import DATASETS, read_arrays
+from eant2.tasks.visual_servoing import VisualServoing, load_task
+
+FloatArray = NDArray[np.float64]
+
+UNSEEN_SEED = 2016  # issue 16; v1 and v2 use 2007
+NOISE_SEED = 2017
+NOISE_STEPS = 10  # closed-loop steps the noise file holds (the report's K)
+NOISE_NAMES: tuple[str, ...] = ("test_noise",)
+#: The unseen-teach-pose set's ranges: v2's, another seed.
+UNSEEN = dataclasses.replace(generate.V2, seed=UNSEEN_SEED)
+
+
+@dataclasses.dataclass(frozen=True)
+class TestSet:
+    """A frozen test set: name, file (in ``eant2/tasks/data``), checksum, image-noise sd (mm)."""
+
+    __test__ = False  # not a pytest class
+
+    name: str
+    file: str
+    sha256: str
+    noise_sd: float = 0.0
+
+    @property
+    def path(self) -> Path:
+        return Path(str(importlib.resources.files("eant2.tasks") / "data" / self.file))
+
+
+_UNSEEN_SHA = "c1db9c9091653dc5ee4aa73d8501a26a91f409668f738bc2b25a6d277fd6a834"
+_NOISE_SHA = "ba4c1b5f9bb55989947644eb15747da6e474e9526f9155f92634adc77514d8f7"
+#: The test sets by name (checksums: ``generate.checksum`` over ``ARRAY_NAMES`` [+ noise]).
+TEST_SETS: dict[str, TestSet] = {
+    "v2-unseen": TestSet("v2-unseen", "visual_servoing_v2_unseen.npz", _UNSEEN_SHA),
+    "v2-noise-0.005": TestSet("v2-noise-0.005", "visual_servoing_v2_noise.npz", _NOISE_SHA, 0.005),
+    "v2-noise-0.02": TestSet("v2-noise-0.02", "visual_servoing_v2_noise.npz", _NOISE_SHA, 0.02),
+}
+
+
+def generate_arrays(file: str) -> dict[str, NDArray[np.generic]]:
+    """The arrays of a test-set file, generated afresh (what the shipped file must hold)."""
+    if file == TEST_SETS["v2-unseen"].file:
+        return generate.generate(UNSEEN)
+    arrays = generate.generate(generate.V2)
+    shape = (NOISE_STEPS, generate.V2.n_tasks, 8)
+    arrays["test_noise"] = generate.image_noise(NOISE_SEED, shape)
+    return arrays
+
+
+def names_of(arrays: Mapping[str, object]) -> tuple[str, ...]:
+    """The arrays a file's checksum covers: ``ARRAY_NAMES``, plus the noise if it has one."""
+    return generate.ARRAY_NAMES + tuple(n for n in NOISE_NAMES if n in arrays)
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """What a controller is scored on: the task, the start-pose sets that count ("train",
+    "test"), and per set the image noise (K_max, N, 8) in mm added at step k (row k - 1)."""
+
+    name: str
+    task: VisualServoing
+    sets: tuple[str, ...] = ("train", "test")
+    noise: Mapping[str, FloatArray] = dataclasses.field(default_factory=dict)
+
+
+def scenario_names() -> tuple[str, ...]:
+    return (*sorted(DATASETS), *TEST_SETS)
+
+
+def load_scenario(name: str, path: Path | None = None) -> Scenario:
+    """The shipped data set or test set ``name``, checksum verified; ``path``: a copy of it
+    elsewhere. Unknown name, missing or tampered file -> ValueError (one line)."""
+    if name in DATASETS:
+        return Scenario(name, load_task(path, dataset=name))
+    if name not in TEST_SETS:
+        raise ValueError(f"unknown data set {name!r}; known: {', '.join(scenario_names())}")
+    shipped = TEST_SETS[name]
+    file = shipped.path if path is None else Path(path)
+    arrays = read_arrays(file, None)  # geometry validated; the checksum covers the noise too
+    actual = generate.checksum(arrays, names_of(arrays))
+    if actual != shipped.sha256:
+        raise ValueError(
+            f"visual-servoing data file {file} has checksum {actual}, expected {shipped.sha256}"
+        )
+    task = VisualServoing.from_arrays(arrays, name)
+    if shipped.noise_sd == 0.0:
+        return Scenario(name, task)
+    unit = np.asarray(arrays["test_noise"], dtype=np.float64)
+    if unit.ndim != 3 or unit.shape[1:] != (task.test.n_tasks, 8):
+        raise ValueError(f"visual-servoing data file {file}: test_noise has shape {unit.shape}")
+    noise = shipped.noise_sd * unit
+    noise.flags.writeable = False
+    return Scenario(name, task, ("test",), {"test": noise})
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m eant2.tasks.testsets", description=__doc__)
+    parser.add_argument("--write", action="store_true", help="overwrite the shipped files")
+    args = parser.parse_args(argv)
+    for file in sorted({t.file for t in TEST_SETS.values()}):
+        arrays = generate_arrays(file)
+        if args.write:
+            path = TEST_SETS[next(n for n, t in TEST_SETS.items() if t.file == file)].path
+            np.savez_compressed(path, **arrays)  # type: ignore[arg-type]
+        print(f"{file} {generate.checksum(arrays, names_of(arrays))}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
