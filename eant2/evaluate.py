@@ -1,62 +1,204 @@
-"""Score a saved controller on the visual-servoing benchmark.
+"""Score a controller on the visual-servoing benchmark, in one step or in a closed loop.
 
-``python -m eant2.evaluate GENOME.json [--data FILE.npz] [--json]`` loads a genome in DESIGN.md's
-JSON form (what an EANT2 run logs as ``best/genome.json``; download it from MLflow with
-``mlflow artifacts download``), validates it, and prints its fitness (Eq. (1)) on the training and
-test start poses, its size and its hidden neurons. The file is only read: JSON, no code runs.
+``python -m eant2.evaluate CONTROLLER [--steps K] [--damping A] [--dataset NAME] [--data FILE]
+[--json]``. CONTROLLER is a controller JSON file, told apart by its keys (``FORMATS``): an
+EANT2 genome in DESIGN.md's form (what an EANT2 run logs as ``best/genome.json``) or a NEAT
+genome (``best/neat_genome.json``); or ``jacobian`` (the undamped Image Jacobian with the exact
+current depth, recomputed at every step) or ``no_move``. Download a run's file from MLflow with
+``mlflow artifacts download``. Files are only read: JSON, no code runs.
 
-A file that is missing, not JSON, or not a valid genome, and a data file that fails its checksum,
-end with one line on stderr (``error: ...``) and exit status 2.
+Without ``--steps`` it prints the one-step fitness (Eq. (1)) on the training and test start
+poses, as the paper scores a controller, and the controller's size and hidden neurons. With
+``--steps K --damping A`` it runs the look-and-move loop of ``eant2.tasks.closedloop`` for K
+steps, moving by A times the controller's output, and prints per step F, the share of tasks
+within 0.01 mm RMS image error and the share that failed (lost a marker, touched the object);
+``train_fitness``/``test_fitness`` are then F after step K (K = 1, A = 1: the one-step figures).
+``--dataset`` names a shipped data set (v2, the default; v1) or a test set of
+``eant2.tasks.testsets`` (v2-unseen, v2-noise-0.005, v2-noise-0.02; a noise set scores its
+test set only); ``--data`` reads a copy of that set's file from elsewhere.
+
+Loaders live where their format is defined: eant2 knows the NEAT format only by the module path
+string in ``FORMATS``, imported when such a file is read (``eant2`` imports nothing from
+``baselines``; DESIGN.md, "Layout"). A file that is missing, not JSON or not a valid controller,
+and a data file that fails its checksum, end with one line on stderr (``error: ...``), status 2.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import importlib
 import json
 import sys
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import Any
 
 from eant2.genome import Genome
-from eant2.network import compile
-from eant2.tasks.visual_servoing import load_task
+from eant2.protocol import Controller
+from eant2.tasks import closedloop
+from eant2.tasks.testsets import load_scenario, scenario_names
 
 
-def evaluate(genome: Genome, data: Path | None = None) -> dict[str, float]:
-    """Training and test fitness, size (genes) and hidden neurons of ``genome``."""
-    task = load_task(data)
-    if (genome.n_inputs, genome.n_outputs) != (task.n_inputs, task.n_outputs):
-        raise ValueError(
-            f"genome has {genome.n_inputs} inputs and {genome.n_outputs} outputs; "
-            f"the benchmark needs {task.n_inputs} and {task.n_outputs}"
+@dataclasses.dataclass(frozen=True)
+class LoadedController:
+    """A controller read from JSON: its format, the callable, its shape, size and hidden."""
+
+    kind: str
+    controller: Controller
+    n_inputs: int
+    n_outputs: int
+    size: int
+    hidden: int
+
+
+@dataclasses.dataclass(frozen=True)
+class Format:
+    """A controller JSON format: the top-level keys that identify it and its loader, a
+    ``"module:function"`` taking the parsed JSON and returning a ``LoadedController``."""
+
+    kind: str
+    keys: tuple[str, ...]
+    loader: str
+
+
+#: The controller JSON formats, tried in order.
+FORMATS: tuple[Format, ...] = (
+    Format("EANT2 genome", ("genes",), "eant2.evaluate:load_genome"),
+    Format("NEAT genome", ("nodes", "connections"), "baselines.neat.load:load_controller"),
+)
+#: Controllers named on the command line instead of a file.
+NAMED: dict[str, closedloop.Policy] = {
+    "jacobian": closedloop.jacobian,
+    "no_move": closedloop.no_move,
+}
+
+
+def load_genome(data: Mapping[str, Any]) -> LoadedController:
+    """An EANT2 genome in DESIGN.md's JSON form (validated by ``Genome.from_dict``)."""
+    from eant2.algorithm import GenomeController
+
+    genome = Genome.from_dict(data)
+    return LoadedController(
+        "EANT2 genome",
+        GenomeController(genome),
+        genome.n_inputs,
+        genome.n_outputs,
+        len(genome),
+        len(genome.hidden_neurons()),
+    )
+
+
+def _loader(format: Format) -> Callable[[Mapping[str, Any]], LoadedController]:
+    module, _, function = format.loader.partition(":")
+    try:
+        loader: Callable[[Mapping[str, Any]], LoadedController] = getattr(
+            importlib.import_module(module), function
         )
-    network = compile(genome)
-    return {
-        "train_fitness": float(task.fitness(network.forward(genome.weights, task.inputs))),
-        "test_fitness": float(task.test_fitness(network.forward(genome.weights, task.test_inputs))),
-        "size": float(len(genome)),
-        "hidden": float(len(genome.hidden_neurons())),
-    }
+    except (ImportError, AttributeError) as error:
+        raise ValueError(
+            f"the {format.kind} loader {format.loader} is not available: {error}"
+        ) from None
+    return loader
+
+
+def load_controller(path: Path) -> LoadedController:
+    """The controller of a JSON file of one of ``FORMATS``; ValueError (one line) otherwise."""
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise ValueError(f"cannot read genome file {str(path)!r}: {error.strerror}") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise ValueError(f"genome file {str(path)!r} is not valid JSON: {error}") from None
+    for format in FORMATS:
+        if isinstance(data, Mapping) and all(key in data for key in format.keys):
+            try:
+                return _loader(format)(data)
+            except ValueError as error:
+                raise ValueError(f"genome file {str(path)!r}: {error}") from None
+    known = "; ".join(f"{f.kind} (keys {', '.join(f.keys)})" for f in FORMATS)
+    raise ValueError(f"genome file {str(path)!r} is no controller JSON; known: {known}")
+
+
+def evaluate(
+    controller: str,
+    dataset: str = "v2",
+    steps: int = 1,
+    damping: float = 1.0,
+    data: Path | None = None,
+) -> dict[str, Any]:
+    """The figures ``main`` prints (module docstring) for a controller file or name."""
+    scenario = load_scenario(dataset, data)
+    task = scenario.task
+    figures: dict[str, Any] = {"controller": controller, "dataset": task.dataset}
+    if controller in NAMED:
+        policy = NAMED[controller]
+        figures["kind"] = controller
+    else:
+        loaded = load_controller(Path(controller))
+        if (loaded.n_inputs, loaded.n_outputs) != (task.n_inputs, task.n_outputs):
+            raise ValueError(
+                f"{loaded.kind} has {loaded.n_inputs} inputs and {loaded.n_outputs} outputs; "
+                f"the benchmark needs {task.n_inputs} and {task.n_outputs}"
+            )
+        policy = closedloop.from_controller(loaded.controller)
+        figures.update(kind=loaded.kind, size=float(loaded.size), hidden=float(loaded.hidden))
+    for name, noise in scenario.noise.items():
+        if steps > noise.shape[0]:
+            raise ValueError(
+                f"data set {dataset} holds image noise for {noise.shape[0]} steps of its "
+                f"{name} set; --steps must be <= {noise.shape[0]}, got {steps}"
+            )
+    runs = closedloop.run_sets(task, policy, steps, damping, scenario.sets, scenario.noise)
+    for name, trajectory in runs.items():
+        figures[f"{name}_fitness"] = float(trajectory.fitness[-1])
+    figures.update(steps=steps, damping=damping, sha256=task.sha256)
+    figures.update({name: trajectory.to_dict() for name, trajectory in runs.items()})
+    return figures
+
+
+def _table(figures: dict[str, Any], sets: list[str]) -> str:
+    head = "step" + "".join(f"  {s + ' F':>9} {'conv':>5} {'failed':>6}" for s in sets)
+    lines = [head]
+    for k in range(figures["steps"]):
+        row = f"{k + 1:4d}"
+        for s in sets:
+            f = figures[s]
+            row += f"  {f['fitness'][k]:9.5f} {f['converged'][k]:5.3f} {f['failed'][k]:6.3f}"
+        lines.append(row)
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m eant2.evaluate", description=__doc__)
-    parser.add_argument("genome", type=Path, help="genome JSON file (e.g. best/genome.json)")
-    parser.add_argument("--data", type=Path, default=None, help="npz data (default: frozen)")
+    parser = argparse.ArgumentParser(
+        prog="python -m eant2.evaluate",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("controller", help="genome JSON (EANT2 or NEAT), jacobian or no_move")
+    parser.add_argument("--steps", type=int, default=None, help="closed-loop steps K")
+    parser.add_argument("--damping", type=float, default=1.0, help="factor A on each move")
+    parser.add_argument("--dataset", default="v2", help=", ".join(scenario_names()))
+    parser.add_argument("--data", type=Path, default=None, help="npz copy of the data set")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = parser.parse_args(argv)
     try:
-        figures = evaluate(Genome.load(args.genome), args.data)
+        figures = evaluate(args.controller, args.dataset, args.steps or 1, args.damping, args.data)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    sets: list[str] = [s for s in ("train", "test") if s in figures]
     if args.json:
         print(json.dumps(figures))
+    elif args.steps is None:
+        size = f"  size {figures['size']:.0f} genes  hidden {figures['hidden']:.0f}"
+        scores = "  ".join(f"{s} {figures[f'{s}_fitness']:.4f}" for s in sets)
+        print(f"{args.controller}: {scores}{size if 'size' in figures else ''}")
     else:
-        print(
-            f"{args.genome}: train {figures['train_fitness']:.4f}  "
-            f"test {figures['test_fitness']:.4f}  size {figures['size']:.0f} genes  "
-            f"hidden {figures['hidden']:.0f}"
-        )
+        print(f"{args.controller} on {figures['dataset']}, damping {args.damping}:")
+        print(_table(figures, sets))
     return 0
 
 

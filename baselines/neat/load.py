@@ -1,0 +1,127 @@
+"""A NEAT network rebuilt from its JSON (``best/neat_genome.json``, ``algorithm.genome_to_dict``).
+
+``genome_from_dict`` makes a neat-python ``DefaultGenome`` with the logged node genes (bias,
+response, activation, aggregation) and connection genes (weight, enabled, innovation);
+``controller_from_dict`` compiles it with the vectorised evaluator (``baselines.neat.evaluate``,
+equal to ``neat.nn.FeedForwardNetwork.activate``) under the input and output keys neat-python
+gives ``num_inputs`` / ``num_outputs`` (-1..-n and 0..m-1). That is all a feed-forward network
+needs: the run's INI file (``neat_config.json``) holds only evolution settings.
+
+``python -m eant2.evaluate`` finds ``load_controller`` through its table of controller formats
+(``eant2.evaluate.FORMATS``, a module path string), so ``eant2`` imports nothing from here.
+Any problem with the JSON is one ``ValueError`` naming it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from neat.genes import DefaultConnectionGene, DefaultNodeGene
+from neat.genome import DefaultGenome
+
+from baselines.neat.config import NEATParams, neat_config
+from baselines.neat.evaluate import ACTIVATIONS, AGGREGATIONS, compile_genome
+from eant2.evaluate import LoadedController
+
+_NODE_KEYS = frozenset({"key", "bias", "response", "activation", "aggregation"})
+_LINK_KEYS = frozenset({"in", "out", "weight", "enabled", "innovation"})
+
+
+def _invalid(what: str) -> ValueError:
+    return ValueError(f"invalid NEAT genome JSON: {what}")
+
+
+def _int(value: object, what: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise _invalid(f"{what} must be an integer, got {value!r}")
+    return value
+
+
+def _float(value: object, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _invalid(f"{what} must be a number, got {value!r}")
+    return float(value)
+
+
+def _records(data: Mapping[str, Any], name: str, keys: frozenset[str]) -> list[Mapping[str, Any]]:
+    records = data.get(name)
+    if not isinstance(records, list):
+        raise _invalid(f"{name!r} must be a list")
+    for n, record in enumerate(records):
+        if not isinstance(record, Mapping) or not keys <= set(record):
+            raise _invalid(f"{name}[{n}] must be an object with keys {', '.join(sorted(keys))}")
+    return records
+
+
+def genome_from_dict(data: Mapping[str, Any]) -> tuple[DefaultGenome, NEATParams]:
+    """The genome and the params fixing its input/output keys (``num_inputs``/``num_outputs``)."""
+    if not isinstance(data, Mapping):
+        raise _invalid(f"expected an object, got {type(data).__name__}")
+    for name in ("num_inputs", "num_outputs"):
+        if name not in data:
+            raise _invalid(f"missing key {name!r}")
+    params = NEATParams(
+        num_inputs=_int(data["num_inputs"], "num_inputs"),
+        num_outputs=_int(data["num_outputs"], "num_outputs"),
+    )
+    genome = DefaultGenome(_int(data.get("key", 0), "key"))
+    for n, record in enumerate(_records(data, "nodes", _NODE_KEYS)):
+        key = _int(record["key"], f"nodes[{n}].key")
+        if key < 0 or key in genome.nodes:
+            raise _invalid(f"nodes[{n}]: key {key} is negative (an input) or repeated")
+        for name, table in (("activation", ACTIVATIONS), ("aggregation", AGGREGATIONS)):
+            if record[name] not in table:
+                raise _invalid(
+                    f"nodes[{n}]: unknown {name} {record[name]!r}; allowed: {', '.join(table)}"
+                )
+        node = DefaultNodeGene(key)
+        node.bias = _float(record["bias"], f"nodes[{n}].bias")
+        node.response = _float(record["response"], f"nodes[{n}].response")
+        node.activation, node.aggregation = record["activation"], record["aggregation"]
+        genome.nodes[key] = node
+    missing = [k for k in range(params.num_outputs) if k not in genome.nodes]
+    if missing:
+        raise _invalid(f"output node(s) {missing} have no node gene")
+    for n, record in enumerate(_records(data, "connections", _LINK_KEYS)):
+        link = (
+            _int(record["in"], f"connections[{n}].in"),
+            _int(record["out"], f"connections[{n}].out"),
+        )
+        if link in genome.connections:
+            raise _invalid(f"connections[{n}]: link {link} is repeated")
+        if (
+            not (-params.num_inputs <= link[0] < 0 or link[0] in genome.nodes)
+            or link[1] not in genome.nodes
+        ):
+            raise _invalid(f"connections[{n}]: link {link} names no input or node")
+        if not isinstance(record["enabled"], bool):
+            raise _invalid(f"connections[{n}].enabled must be true or false")
+        gene = DefaultConnectionGene(
+            link, _int(record["innovation"], f"connections[{n}].innovation")
+        )
+        gene.weight = _float(record["weight"], f"connections[{n}].weight")
+        gene.enabled = record["enabled"]
+        genome.connections[link] = gene
+    return genome, params
+
+
+def load_controller(data: Mapping[str, Any]) -> LoadedController:
+    """The NEAT network of the JSON as a controller, with its size (node genes + enabled
+    connection genes) and hidden node genes, as the NEAT baseline counts them."""
+    genome, params = genome_from_dict(data)
+    try:
+        network = compile_genome(genome, neat_config(params))
+        network(np.zeros((1, params.num_inputs)))  # builds the plan: a broken graph fails here
+    except (KeyError, ValueError, RecursionError) as error:
+        raise _invalid(f"the network cannot be built: {error}") from None
+    nodes, enabled = genome.size()
+    return LoadedController(
+        kind="NEAT genome",
+        controller=network,
+        n_inputs=params.num_inputs,
+        n_outputs=params.num_outputs,
+        size=nodes + enabled,
+        hidden=nodes - params.num_outputs,
+    )
