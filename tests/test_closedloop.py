@@ -270,3 +270,22 @@ def test_bad_controllers_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixt
     assert "--steps must be <= 10" in capsys.readouterr().err
     assert evaluate.main(["no_move", "--dataset", "v3"]) == 2
     assert "unknown data set 'v3'" in capsys.readouterr().err
+
+
+def test_eant2_imports_no_baselines_or_pipelines() -> None:
+    """The NEAT loader is found by the module path string in ``evaluate.FORMATS`` only."""
+    import ast
+
+    root = Path(evaluate.__file__).parent
+    for source in root.rglob("*.py"):
+        for node in ast.walk(ast.parse(source.read_text())):
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""]
+                if isinstance(node, ast.ImportFrom)
+                else []
+            )
+            for name in names:
+                assert name.split(".")[0] not in {"baselines", "pipelines"}, (source, name)
+    assert any(f.loader.startswith("baselines.neat.load:") for f in evaluate.FORMATS)
