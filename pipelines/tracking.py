@@ -22,6 +22,7 @@ import logging
 import subprocess
 import sys
 import time
+import uuid
 from collections.abc import Iterable, Mapping
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -298,9 +299,28 @@ def create_run(
     retry: Retry,
 ) -> str:
     """A new RUNNING run: tags (and ``mlflow.parentRunId``), params = the flattened resolved
-    config (``hydra`` excluded), the resolved config as artifact ``config.yaml``."""
-    all_tags = dict(tags) | ({"mlflow.parentRunId": parent_id} if parent_id else {})
-    run = retry(lambda: client.create_run(experiment_id, tags=all_tags), "creating the run")
+    config (``hydra`` excluded), the resolved config as artifact ``config.yaml``.
+
+    Creating a run is not idempotent: a server that created it but died before answering
+    would make a plain retry create a second run. So the run carries a random
+    ``pipelines.request_id`` tag (``uuid4``, no RNG of ours) and a retry first looks it up."""
+    request_id = uuid.uuid4().hex
+    all_tags = dict(tags) | {"pipelines.request_id": request_id}
+    all_tags |= {"mlflow.parentRunId": parent_id} if parent_id else {}
+    attempts = 0
+
+    def create() -> Any:
+        nonlocal attempts
+        attempts += 1
+        if attempts > 1:
+            found = client.search_runs(
+                [experiment_id], f"tags.`pipelines.request_id` = '{request_id}'", max_results=1
+            )
+            if found:
+                return found[0]
+        return client.create_run(experiment_id, tags=all_tags)
+
+    run = retry(create, "creating the run")
     run_id = str(run.info.run_id)
     params = [Param(k, v) for k, v in flatten(config).items()]
     for i in range(0, len(params), 100):  # MLflow: at most 100 params per request

@@ -35,6 +35,7 @@ from pipelines.tracking import (
     MetricLogger,
     Retry,
     StoreError,
+    create_run,
     default_artifact_location,
     flatten,
     is_transient,
@@ -356,3 +357,39 @@ def test_eight_parallel_jobs_on_one_sqlite_store_lose_nothing(tmp_path: Path) ->
         for key in ("best_fitness", "evaluations", "wall_time_s"):
             steps = sorted(m.step for m in client.get_metric_history(child.info.run_id, key))
             assert steps == list(range(generations)), (child.data.tags["seed"], key)
+
+
+class _AnswerLost:
+    """A client whose first ``create_run`` creates the run, then loses the answer (the server
+    died after committing): a transient connection error."""
+
+    def __init__(self, client: MlflowClient) -> None:
+        self.client, self.calls = client, 0
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.client, name)
+
+    def create_run(self, *args: Any, **kwargs: Any) -> Any:
+        self.calls += 1
+        run = self.client.create_run(*args, **kwargs)
+        if self.calls == 1:
+            raise requests.exceptions.ConnectionError("connection reset by peer")
+        return run
+
+
+def test_a_retried_run_creation_never_makes_a_second_run(tmp_path: Path) -> None:
+    client = MlflowClient(f"sqlite:///{tmp_path / 'mlflow.db'}")
+    experiment_id = client.create_experiment("once")
+    flaky = _AnswerLost(client)
+    run_id = create_run(
+        flaky,  # type: ignore[arg-type]
+        experiment_id,
+        {"algorithm": "toy"},
+        None,
+        {"seed": 0},
+        Retry(attempts=3, base_seconds=0.0),
+    )
+    runs = client.search_runs([experiment_id])
+    assert flaky.calls == 1  # the retry found the run instead of creating another
+    assert [r.info.run_id for r in runs] == [run_id]
+    assert runs[0].data.params["seed"] == "0" and runs[0].data.tags["algorithm"] == "toy"
