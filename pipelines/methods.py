@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from types import ModuleType
 
+import baselines.fixed_cmaes
 import baselines.jacobian
 import baselines.neat
 import eant2.algorithm
@@ -18,8 +19,13 @@ from eant2.checkpoint import classes_in
 from eant2.protocol import ALGORITHMS, Registry, Task
 
 #: The modules that register the project's methods, and the names they register.
-MODULES: tuple[ModuleType, ...] = (eant2.algorithm, baselines.neat, baselines.jacobian)
-METHODS: tuple[str, ...] = ("eant2", "neat", "jacobian", "no_move")
+MODULES: tuple[ModuleType, ...] = (
+    eant2.algorithm,
+    baselines.neat,
+    baselines.jacobian,
+    baselines.fixed_cmaes,
+)
+METHODS: tuple[str, ...] = ("eant2", "neat", "jacobian", "no_move", "fixed_cmaes")
 
 
 def load_methods() -> Registry:

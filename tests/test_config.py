@@ -34,7 +34,7 @@ from pipelines.methods import load_methods
 
 EXPERIMENTS = sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml"))
 #: Every method the project ships.
-METHODS = ("eant2", "jacobian", "neat", "no_move")
+METHODS = ("eant2", "fixed_cmaes", "jacobian", "neat", "no_move")
 
 
 @pytest.fixture(scope="module")
@@ -190,8 +190,8 @@ def test_bad_override_exits_2_with_one_line_and_creates_nothing(
 @pytest.mark.parametrize(
     ("experiment", "expected"),
     [
-        ("paper", {"eant2": 15, "neat": 100_000, "jacobian": 1, "no_move": 1}),
-        ("quick", {"eant2": 8, "neat": 10000, "jacobian": 1, "no_move": 1}),
+        ("paper", {"eant2": 15, "neat": 100_000, "jacobian": 1, "no_move": 1, "fixed_cmaes": 20}),
+        ("quick", {"eant2": 8, "neat": 10000, "jacobian": 1, "no_move": 1, "fixed_cmaes": 8}),
     ],
 )
 def test_generations_differ_per_algorithm_within_one_experiment(
