@@ -34,7 +34,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from eant2.genome import Genome
+from eant2.genome import Genome, read_json
 from eant2.protocol import Controller
 from eant2.tasks import closedloop
 from eant2.tasks.testsets import load_scenario, scenario_names
@@ -104,14 +104,7 @@ def _loader(format: Format) -> Callable[[Mapping[str, Any]], LoadedController]:
 
 def load_controller(path: Path) -> LoadedController:
     """The controller of a JSON file of one of ``FORMATS``; ValueError (one line) otherwise."""
-    try:
-        text = path.read_text()
-    except OSError as error:
-        raise ValueError(f"cannot read genome file {str(path)!r}: {error.strerror}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise ValueError(f"genome file {str(path)!r} is not valid JSON: {error}") from None
+    data = read_json(path)
     for format in FORMATS:
         if isinstance(data, Mapping) and all(key in data for key in format.keys):
             try:

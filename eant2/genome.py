@@ -275,14 +275,7 @@ class Genome:
     @classmethod
     def load(cls, path: str | Path) -> Genome:
         """Read a genome written by ``save`` (or any file in the JSON form)."""
-        try:
-            text = Path(path).read_text()
-        except OSError as error:
-            raise ValueError(f"cannot read genome file {str(path)!r}: {error.strerror}") from None
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as error:
-            raise ValueError(f"genome file {str(path)!r} is not valid JSON: {error}") from None
+        data = read_json(Path(path))
         try:
             return cls.from_dict(data)
         except ValueError as error:
@@ -349,3 +342,15 @@ def minimal(
         hidden_activation=hidden,
         output_activation=output,
     )
+
+
+def read_json(path: Path) -> Any:
+    """The JSON value of a genome file; ValueError (one line) if unreadable or not JSON."""
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise ValueError(f"cannot read genome file {str(path)!r}: {error.strerror}") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as error:
+        raise ValueError(f"genome file {str(path)!r} is not valid JSON: {error}") from None

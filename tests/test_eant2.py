@@ -208,16 +208,14 @@ def test_resume_from_a_checkpoint_continues_exactly(
 
 
 @dataclasses.dataclass(frozen=True)
-class _TrapTask:
-    """The benchmark, except that once ``trap / 'armed'`` exists, the first worker to evaluate it
-    writes its pid to ``trap / 'pid'`` and waits there (in the middle of a CMA-ES job) to be
-    killed. Evaluations in ``parent`` and all later ones are the benchmark's."""
+class _WrappedTask:
+    """The benchmark seen through a wrapper whose ``fitness`` misbehaves in worker processes."""
 
     task: Any
     parent: int
-    trap: Path
-    n_inputs: int = 10
-    n_outputs: int = 3
+
+    n_inputs = 10
+    n_outputs = 3
 
     @property
     def inputs(self) -> Any:
@@ -226,6 +224,18 @@ class _TrapTask:
     @property
     def test_inputs(self) -> Any:
         return self.task.test_inputs
+
+    def test_fitness(self, moves: Any) -> Any:
+        return self.task.test_fitness(moves)
+
+
+@dataclasses.dataclass(frozen=True)
+class _TrapTask(_WrappedTask):
+    """The benchmark, except that once ``trap / 'armed'`` exists, the first worker to evaluate it
+    writes its pid to ``trap / 'pid'`` and waits there (in the middle of a CMA-ES job) to be
+    killed. Evaluations in ``parent`` and all later ones are the benchmark's."""
+
+    trap: Path
 
     def fitness(self, moves: Any) -> Any:
         if os.getpid() != self.parent and (self.trap / "armed").exists():
@@ -297,29 +307,13 @@ def test_controller_artifact_is_the_best_genome_in_loadable_json(
 
 
 @dataclasses.dataclass(frozen=True)
-class _KillerTask:
+class _KillerTask(_WrappedTask):
     """The benchmark, except that evaluating it anywhere but in ``parent`` kills the process."""
-
-    task: Any
-    parent: int
-    n_inputs: int = 10
-    n_outputs: int = 3
-
-    @property
-    def inputs(self) -> Any:
-        return self.task.inputs
-
-    @property
-    def test_inputs(self) -> Any:
-        return self.task.test_inputs
 
     def fitness(self, moves: Any) -> Any:
         if os.getpid() != self.parent:
             os.kill(os.getpid(), signal.SIGKILL)
         return self.task.fitness(moves)
-
-    def test_fitness(self, moves: Any) -> Any:
-        return self.task.test_fitness(moves)
 
 
 @pytest.mark.slow  # two pool restarts, each importing numpy/pycma in fresh workers
