@@ -19,7 +19,11 @@ Metrics (per step): ``best_fitness``, ``mean_fitness`` (population after selecti
 ``best_size`` (genes = weights), ``best_hidden`` (hidden neurons), ``test_fitness`` (of the
 best on the test start poses), ``evaluations`` (cumulative training-fitness evaluations from
 generation 0 on, each run's start vector included), ``cma_iterations`` (this generation, all
-runs), ``population_size`` and ``generation`` (k, from 0).
+runs), ``cma_stopped_std`` / ``cma_stopped_cap`` / ``cma_stopped_other`` (this generation's
+CMA-ES runs stopped by the std rule ``cma_std_tol``, by the iteration cap ``cma_max_iterations``,
+by one of pycma's own criteria), ``cma_condition_max`` (the largest covariance condition number
+at the end of this generation's runs, ``eant2.cmaes.covariance_condition``),
+``population_size`` and ``generation`` (k, from 0).
 
 Determinism: ``init`` draws the run's entropy from the given Generator once; every random
 choice afterwards comes from ``SeedSequence(entropy, spawn_key=(generation, ...))``
@@ -39,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from eant2.cmaes import CMAESResult, CMAESSettings
+from eant2.cmaes import MAX_ITERATIONS, STD_TOL, CMAESResult, CMAESSettings
 from eant2.exploration import (
     OptimiseJob,
     keep_better,
@@ -56,7 +60,14 @@ from eant2.parallel import EXECUTORS, Executor, make_executor
 from eant2.protocol import ALGORITHMS, FloatArray, Metrics, Task
 from eant2.selection import Individual, select
 
-__all__ = ["EANT2", "EANT2Params", "EANT2State", "GenomeController", "population_metrics"]
+__all__ = [
+    "EANT2",
+    "EANT2Params",
+    "EANT2State",
+    "GenomeController",
+    "cma_metrics",
+    "population_metrics",
+]
 
 _M = MutationParams  # its defaults are ours
 _MUTATION_FIELDS = tuple(f.name for f in dataclasses.fields(MutationParams))
@@ -182,6 +193,19 @@ def population_metrics(state: EANT2State) -> Metrics:
     }
 
 
+def cma_metrics(results: Sequence[CMAESResult]) -> Metrics:
+    """What one generation's CMA-ES runs did: iterations, why they stopped, worst conditioning."""
+    reasons = [r.stop_reason for r in results]
+    std, cap = reasons.count(STD_TOL), reasons.count(MAX_ITERATIONS)
+    return {
+        "cma_iterations": float(sum(r.iterations for r in results)),
+        "cma_stopped_std": float(std),
+        "cma_stopped_cap": float(cap),
+        "cma_stopped_other": float(len(reasons) - std - cap),
+        "cma_condition_max": max((float(r.condition) for r in results), default=math.nan),
+    }
+
+
 @ALGORITHMS.register("eant2", EANT2Params, (EANT2State, Individual, Genome))
 class EANT2:
     """EANT2 (see the module docstring). Holds the executor, reused across generations."""
@@ -279,10 +303,7 @@ class EANT2:
     # -- helpers ------------------------------------------------------------------------------
 
     def _metrics(self, state: EANT2State, results: Sequence[CMAESResult]) -> Metrics:
-        return {
-            **population_metrics(state),
-            "cma_iterations": float(sum(r.iterations for r in results)),
-        }
+        return {**population_metrics(state), **cma_metrics(results)}
 
     def _executor_for(self, task: Task) -> Executor[OptimiseJob, CMAESResult]:
         """The executor for ``task``: created on first use, reused while the task is the same

@@ -34,6 +34,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
+#: ``CMAESResult.stop_reason`` of a run stopped by the std rule / by the iteration cap.
+STD_TOL, MAX_ITERATIONS = "std_tol", "max_iterations"
 #: ``f(W)``: weight candidates ``W (lam, n)`` -> fitness ``(lam,)``, higher is better.
 BatchFitness = Callable[[FloatArray], FloatArray]
 
@@ -68,13 +70,19 @@ class CMAESSettings:
 
 @dataclasses.dataclass(frozen=True)
 class CMAESResult:
-    """The outcome of one run: best weights ``(n,)`` and their fitness, effort, why it stopped."""
+    """The outcome of one run: best weights ``(n,)`` and their fitness, effort, why it stopped
+    (``stop_reason``: ``STD_TOL``, ``MAX_ITERATIONS`` or pycma's own criteria, comma-joined) and
+    ``condition``: the condition number of the search distribution's covariance matrix when it
+    stopped (``covariance_condition``; a one-weight run includes the dummy coordinate; NaN if not
+    recorded).
+    """
 
     weights: FloatArray
     fitness: float
     iterations: int
     evaluations: int
     stop_reason: str
+    condition: float = math.nan
 
     def __post_init__(self) -> None:
         self.weights.setflags(write=False)
@@ -83,6 +91,28 @@ class CMAESResult:
 def default_popsize(n: int) -> int:
     """pycma's default population size ``4 + int(3 ln n)`` (17 at n = 83)."""
     return 4 + int(3 * math.log(n))
+
+
+def covariance_condition(es: cma.CMAEvolutionStrategy) -> float:
+    """The condition number (largest / smallest eigenvalue) of ``es``'s covariance matrix in the
+    coordinates it searches, read from its state without changing it.
+
+    pycma keeps the covariance as ``diag(s) C diag(s)`` (times ``sigma^2``, which does not change
+    the condition): once ``C``'s coordinate-wise condition passes ``conditioncov_alleviate``
+    (1e8), pycma moves that scaling into ``s = es.sigma_vec`` and ``C`` becomes a correlation
+    matrix, so ``es.condition_number`` (``C``'s alone) understates it; at 1e12 it also moves
+    conditioning into the linear transformation ``es.gp``, included here too. Beyond ~1e13 the
+    smallest eigenvalue is at the limit of double precision.
+    """
+    C = np.asarray(es.sm.covariance_matrix, dtype=np.float64)
+    s = np.broadcast_to(np.asarray(getattr(es.sigma_vec, "scaling", es.sigma_vec)), (len(C),))
+    cov = s[:, None] * C * s[None, :]
+    if not es.gp.isidentity:  # pycma's private transformation matrix, set only at cond 1e12
+        T = np.asarray(es.gp._tf_matrix, dtype=np.float64)
+        cov = T @ cov @ T.T
+    eigenvalues = np.linalg.eigvalsh(cov)
+    low = float(eigenvalues[0])
+    return float(eigenvalues[-1]) / low if low > 0 else math.inf
 
 
 def _ranked_losses(fitness: FloatArray) -> FloatArray:
@@ -148,7 +178,7 @@ def maximise(
     stop_reason = ""
     while True:
         if iterations >= settings.max_iterations:
-            stop_reason = "max_iterations"
+            stop_reason = MAX_ITERATIONS
             break
         stops = es.stop()
         if stops:
@@ -165,9 +195,10 @@ def maximise(
         if finite[i] > best_f:
             best_f, best_w = float(finite[i]), W[i].copy()
         if float(np.max(es.stds[:n])) < settings.std_tol:
-            stop_reason = "std_tol"
+            stop_reason = STD_TOL
             break
-    return CMAESResult(best_w, best_f, iterations, evaluations, stop_reason)
+    condition = covariance_condition(es)
+    return CMAESResult(best_w, best_f, iterations, evaluations, stop_reason, condition)
 
 
 @dataclasses.dataclass(frozen=True)

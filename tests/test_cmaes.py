@@ -141,3 +141,19 @@ def test_bad_start_or_fitness_shape_is_refused() -> None:
         maximise(neg_sphere, np.array([np.nan, 0.0]), rng)
     with pytest.raises(ValueError, match=r"fitness returned shape \(2,\), expected \(1,\)"):
         maximise(lambda W: np.zeros(2), np.zeros(3), rng)
+
+
+def test_condition_number_at_the_end_reflects_the_problems_conditioning() -> None:
+    scales = 10.0 ** np.arange(5)  # axis scales 1 .. 1e4: a Hessian of condition 1e8
+
+    def ellipsoid(W: np.ndarray) -> np.ndarray:
+        return -np.sum((scales * (W - TARGET)) ** 2, axis=1)
+
+    settings = CMAESSettings(sigma0=1.0, std_tol=1e-8, max_iterations=3000)
+    ill = maximise(ellipsoid, np.zeros(5), np.random.default_rng(6), settings)
+    round_ = maximise(neg_sphere, np.zeros(5), np.random.default_rng(6), settings)
+    # CMA-ES learns the inverse Hessian: its condition number approaches 1e8 on the ellipsoid,
+    # past pycma's conditioncov_alleviate (1e8), where the scaling moves into es.sigma_vec
+    # (pycma's es.condition_number, of C alone, says ~10 here)
+    assert 1e7 < ill.condition < 1e9
+    assert 1.0 <= round_.condition < 100.0

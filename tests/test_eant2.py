@@ -20,8 +20,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from eant2.algorithm import EANT2, EANT2Params, EANT2State, GenomeController
+from eant2.algorithm import EANT2, EANT2Params, EANT2State, GenomeController, cma_metrics
 from eant2.checkpoint import load_checkpoint, save_checkpoint
+from eant2.cmaes import CMAESResult
 from eant2.genome import Genome
 from eant2.parallel import ProcessExecutor, WorkerFaultError
 from eant2.protocol import ALGORITHMS, METRIC_NAMES
@@ -122,6 +123,10 @@ def test_small_run_improves_monotonically_and_well_beyond_no_move(
         assert set(METRIC_NAMES) <= set(m) and m["generation"] == k
         assert m["mean_fitness"] <= m["best_fitness"] and np.isfinite(m["test_fitness"])
         assert 1 <= m["population_size"] <= SMALL["population_size"] and m["cma_iterations"] > 0
+        # at a cap of 15 iterations every run hits the cap: the counts add up to the iterations
+        assert m["cma_stopped_cap"] * SMALL["cma_max_iterations"] == m["cma_iterations"]
+        assert m["cma_stopped_std"] == m["cma_stopped_other"] == 0
+        assert 1.0 < m["cma_condition_max"] < 1e14
     evaluations = [first.evaluations] + [m["evaluations"] for m in history]
     assert all(b > a for a, b in itertools.pairwise(evaluations))
     # the metrics describe the final population; the controller is the best genome
@@ -339,3 +344,18 @@ def test_a_job_whose_worker_keeps_dying_fails_the_run_naming_structure_and_seed(
         message,
     ), message
     assert time.monotonic() - started < 60  # bounded retries, no hang
+
+
+def test_cma_metrics_count_stop_reasons_and_take_the_worst_condition() -> None:
+    def result(reason: str, condition: float) -> CMAESResult:
+        return CMAESResult(np.zeros(2), -1.0, 3, 10, reason, condition)
+
+    results = [
+        result("std_tol", 4.0),
+        result("max_iterations", 1e9),
+        result("max_iterations", 2.0),
+        result("tolfun", 7.0),
+    ]
+    m = cma_metrics(results)
+    assert (m["cma_stopped_std"], m["cma_stopped_cap"], m["cma_stopped_other"]) == (1, 2, 1)
+    assert m["cma_condition_max"] == 1e9 and m["cma_iterations"] == 12
