@@ -12,8 +12,10 @@ defaults:
   - algorithm: eant2
   - experiment: quick
   - optional experiment/per_algorithm@algorithm: ${experiment}_${algorithm}
+  - run: null
 
 seed: 0
+variant: null
 resume: false
 run_id: null
 save_seconds: 5.0

@@ -79,6 +79,7 @@ class Config:
     """
 
     seed: int = 0
+    variant: str | None = None
     resume: bool = False
     run_id: str | None = None
     save_seconds: float = 5.0

@@ -67,8 +67,12 @@ def job_tags(
 ) -> dict[str, str]:
     """The tags every run carries (PREAMBLE, "MLflow conventions"): ``generation_offset`` maps
     MLflow step to generation (generation = step + offset), ``dataset`` and ``dataset_sha256``
-    name the benchmark data."""
+    name the benchmark data; ``variant`` (only when the config sets one) names a variant of the
+    algorithm that runs beside others in one experiment (e.g. EANT2's ``paper-rule`` and
+    ``sd1-deviation``): the report groups runs by algorithm and variant."""
     multirun = hydra_cfg.mode == RunMode.MULTIRUN
+    variant = {"variant": str(cfg.variant)} if cfg.variant else {}
+    name = f"{cfg.algorithm.name}-{cfg.variant}" if cfg.variant else cfg.algorithm.name
     return {
         "generation_offset": str(first_generation(algorithm)),
         "dataset": str(getattr(task, "dataset", "custom")),
@@ -79,7 +83,8 @@ def job_tags(
         "git_commit": commit,
         "hydra_job": str(hydra_cfg.job.num) if multirun else "run",
         "run_dir": str(run_dir),
-        "mlflow.runName": f"{cfg.algorithm.name}-seed{cfg.seed}",
+        "mlflow.runName": f"{name}-seed{cfg.seed}",
+        **variant,
     }
 
 
@@ -116,7 +121,11 @@ def run(cfg: DictConfig) -> str:
         cfg.tracking.uri, cfg.tracking.experiment_name, cfg.tracking.artifact_location, retry
     )
     multirun = hydra_cfg.mode == RunMode.MULTIRUN
-    if cfg.resume:
+    # a resumed sweep starts the jobs it never reached (their directories hold no run yet)
+    resume = cfg.resume and not (
+        multirun and cfg.run_id is None and loop.read_run_id(run_dir) is None
+    )
+    if resume:
         run_id, run_dir = loop.find_run(client, run_dir, cfg.run_id, retry)
     else:
         if (existing := loop.read_run_id(run_dir)) is not None:
@@ -146,7 +155,7 @@ def run(cfg: DictConfig) -> str:
         first_generation=first_generation(algorithm),
     )
     with threadpool_limits(limits=1):
-        state = loop.loop(job, algorithm, task, client, run_id, retry, resume=cfg.resume)
+        state = loop.loop(job, algorithm, task, client, run_id, retry, resume=resume)
     hook = getattr(algorithm, "controller_artifact", None)  # optional: {file name: JSON-able}
     loop.finish(client, run_id, hook(state) if hook else {}, retry)
     return run_id

@@ -155,7 +155,7 @@ def test_check_expands_a_sweep_and_finds_the_bad_job(registry: Registry) -> None
     with pytest.raises(ConfigError, match="is a sweep: add -m"):
         check([*toy, "seed=0,1"], registry)
     # the experiment's own sweep (hydra.sweeper.params) counts too
-    assert check(["-m", *toy, "experiment=paper"], registry) == 5
+    assert check(["-m", *toy, "experiment=quick"], registry) == 3
     with pytest.raises(ConfigError, match="experiment=nope: no such experiment; allowed: paper"):
         check([*toy, "experiment=nope"], registry)
     with pytest.raises(
@@ -206,6 +206,34 @@ def test_generations_differ_per_algorithm_within_one_experiment(
     assert _compose(["algorithm=neat", "experiment=quick"]).algorithm.pop_size == 30
     overridden = _compose(["algorithm=neat", "experiment=paper", "algorithm.generations=7"])
     assert overridden.algorithm.generations == 7  # the command line wins
+
+
+#: experiment=paper's runs (conf/run/): (algorithm, variant, generations, distinguishing value).
+PAPER_RUNS = {
+    "neat_pop150": ("neat", "pop150", 100_000, ("pop_size", 150)),
+    "eant2_paper_rule": ("eant2", "paper-rule", 15, ("mutation_subnetwork_input_sd", 0.0)),
+    "eant2_sd1_deviation": ("eant2", "sd1-deviation", 15, ("mutation_subnetwork_input_sd", 1.0)),
+    "neat_pop30": ("neat", "pop30", 100_000, ("pop_size", 30)),
+    "jacobian": ("jacobian", None, 1, ("damping", 1.0)),
+    "no_move": ("no_move", None, 1, ("name", "no_move")),
+}
+
+
+def test_paper_sweep_runs_every_variant_five_times(registry: Registry) -> None:
+    """EANT2 x 2 variants, NEAT x 2 populations, the Jacobian and no movement, 5 seeds each; the
+    longest jobs first, so two workers stay busy to the end."""
+    assert check(["-m", "experiment=paper"], registry) == 5 * len(PAPER_RUNS)
+    params = _compose(["experiment=paper"]).hydra.sweeper.params
+    assert params.run.split(",") == list(PAPER_RUNS) and params.seed == "range(5)"
+    for run, (name, variant, generations, (key, value)) in PAPER_RUNS.items():
+        cfg = _compose(["experiment=paper", f"run={run}"])
+        assert (cfg.algorithm.name, cfg.variant, cfg.algorithm.generations) == (
+            name,
+            variant,
+            generations,
+        ), run
+        assert cfg.algorithm[key] == value, run
+    assert _compose(["algorithm=eant2"]).variant is None  # no variant unless a run sets one
 
 
 def test_tracking_server_defaults_to_loopback(registry: Registry) -> None:

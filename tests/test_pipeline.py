@@ -94,6 +94,29 @@ def test_basic_sweep_makes_children_of_one_parent(tmp_path: Path) -> None:
     assert len(finals) == 3
 
 
+def test_a_resumed_sweep_starts_the_jobs_it_never_reached_and_tags_the_variant(
+    tmp_path: Path,
+) -> None:
+    """``make paper``'s contract: the same sweep with ``resume=true`` continues the jobs that
+    have a run and starts those that have none; ``variant`` becomes a tag and the run name."""
+    common = ["variant=sd1", "algorithm.generations=3", f"hydra.sweep.dir={tmp_path / 'sweep'}"]
+    assert run_cli(tmp_path, "-m", "seed=0", *common).returncode == 0
+    (first,) = [r for r in _runs(_client(tmp_path)) if "mlflow.parentRunId" in r.data.tags]
+    result = run_cli(tmp_path, "-m", "seed=0,1", *common, "resume=true")
+    assert result.returncode == 0, result.stderr
+    client = _client(tmp_path)
+    runs = _runs(client)
+    (parent,) = [r for r in runs if "mlflow.parentRunId" not in r.data.tags]
+    children = {r.data.tags["seed"]: r for r in runs if r != parent}
+    assert sorted(children) == ["0", "1"] and parent.info.status == "FINISHED"
+    assert children["0"].info.run_id == first.info.run_id  # continued, not a second run
+    for seed, child in children.items():
+        assert child.info.status == "FINISHED"
+        assert child.data.tags["variant"] == "sd1"
+        assert child.data.tags["mlflow.runName"] == f"toy-sd1-seed{seed}"
+        _assert_complete(client, child, 3)
+
+
 def test_a_failed_job_fails_the_sweep_parent_and_the_others_still_run(tmp_path: Path) -> None:
     # Hydra never calls on_multirun_end when a job fails; the parent must not stay RUNNING.
     result = run_cli(tmp_path, "-m", "algorithm.fail_at=1,-1", "algorithm.generations=3")
