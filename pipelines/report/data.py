@@ -6,6 +6,8 @@ DESIGN.md, "Tracking" and "Report"; issues 7 and 12. The pipeline logs one MLflo
 with one metric value per generation. This module selects those runs and returns
 
 - ``runs``: one row per run (ids, tags, status, times, and every param as ``params.<key>``);
+  its ``algorithm`` column is the report's group (``summary.group_key``: the ``algorithm`` tag,
+  and the ``variant`` tag where a run has one), ``method`` the ``algorithm`` tag alone;
 - ``history``: one row per run x step (``pipelines.report.history``: ``generation`` is the
   paper's count, from the run's ``generation_offset``).
 
@@ -30,6 +32,7 @@ from mlflow.entities import Run, ViewType
 from mlflow.exceptions import MlflowException
 
 from pipelines.report.history import DEFAULT_GENERATION_OFFSET, OFFSET_TAG, load_history
+from pipelines.report.summary import group_key
 
 #: MLflow run statuses a selection may name.
 RUN_STATUSES: tuple[str, ...] = ("RUNNING", "SCHEDULED", "FINISHED", "FAILED", "KILLED")
@@ -44,6 +47,7 @@ _RUN_TAGS: tuple[str, ...] = (
     "dataset",
     "dataset_sha256",
     OFFSET_TAG,
+    "variant",
 )
 #: The data set of a run without the ``dataset`` tag (issue 12: all runs before it were v1).
 UNTAGGED_DATASET = "v1"
@@ -155,7 +159,8 @@ def load_experiment(client: MlflowClient, selection: Selection) -> ExperimentDat
     present = sorted(set(runs["algorithm"]))
     datasets = sorted(set(runs["dataset"]))
     if selection.algorithms:
-        runs = runs[runs["algorithm"].isin(selection.algorithms)]
+        chosen = runs["method"].isin(selection.algorithms)
+        runs = runs[chosen | runs["algorithm"].isin(selection.algorithms)]
     if selection.statuses:
         runs = runs[runs["status"].isin(selection.statuses)]
     if selection.dataset is not None:
@@ -268,6 +273,11 @@ def _runs_frame(found: Sequence[Run]) -> pd.DataFrame:
     columns = ["run_id", "run_name", "status", "start_time", "end_time", "parent_run_id"]
     frame = pd.DataFrame(rows, columns=None if rows else [*columns, *_RUN_TAGS])
     frame["seed"] = pd.to_numeric(frame["seed"], errors="coerce").astype("Int64")
+    # the report's groups: algorithm and variant (summary.group_key); the tag stays as method
+    frame["method"] = frame["algorithm"]
+    frame["algorithm"] = [
+        group_key(a, v) for a, v in zip(frame["method"], frame["variant"], strict=True)
+    ]
     frame["dataset"] = frame["dataset"].replace("", UNTAGGED_DATASET)
     offset = pd.to_numeric(frame[OFFSET_TAG], errors="coerce")  # "": no tag
     frame[OFFSET_TAG] = offset.fillna(DEFAULT_GENERATION_OFFSET).astype("int64")

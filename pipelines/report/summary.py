@@ -14,6 +14,10 @@ Choices (issue 7 leaves them open; a reader of the report needs them to be fixed
   no movement): drawn as a horizontal line or a point, never as a one-point curve.
 - A generation is counted as the paper counts (``pipelines.report.history``); how, per method,
   is ``GENERATION_COUNTING``, stated on the Fig. 3 page and the title page.
+- Runs are grouped by their ``algorithm`` tag and, where a run has one, its ``variant`` tag
+  (``group_key``: ``eant2:paper-rule`` beside ``eant2:sd1-deviation``): each group is one
+  "algorithm" of the report, labelled ``EANT2 (paper-rule)``; the paper's numbers, order and
+  generation counting are those of its method.
 - The reference lines of Fig. 3 (no movement, Image Jacobian) take the mean final best fitness of
   those baselines' runs when the selection has them, else the paper's value; the label says which.
 """
@@ -90,24 +94,45 @@ class Reference:
         return f"{label(self.algorithm)} {self.value:.3f} ({self.source})"
 
 
+#: Between a method's name and its variant in a group key (``eant2:paper-rule``).
+VARIANT_SEPARATOR = ":"
+
+
+def group_key(algorithm: str, variant: str) -> str:
+    """The report's grouping key of a run: its algorithm, and its variant if it has one."""
+    return f"{algorithm}{VARIANT_SEPARATOR}{variant}" if variant else algorithm
+
+
+def method_of(key: str) -> str:
+    """The method (``algorithm`` tag) of a group key."""
+    return key.split(VARIANT_SEPARATOR, 1)[0]
+
+
 def label(algorithm: str) -> str:
-    return LABELS.get(algorithm, algorithm)
+    method, _, variant = algorithm.partition(VARIANT_SEPARATOR)
+    name = LABELS.get(method, method)
+    return f"{name} ({variant})" if variant else name
 
 
 def order(algorithms: Iterable[str]) -> list[str]:
-    """The paper's order (EANT2, NEAT, Image Jacobian, no movement), then the rest by name."""
-    names = set(algorithms)
-    known = [a for a in ALGORITHM_ORDER if a in names]
-    return known + sorted(names - set(known))
+    """The paper's order (EANT2, NEAT, Image Jacobian, no movement), then the rest by name;
+    the variants of a method together, by name."""
+    rank = {name: i for i, name in enumerate(ALGORITHM_ORDER)}
+    return sorted(
+        set(algorithms), key=lambda key: (rank.get(method_of(key), len(rank)), method_of(key), key)
+    )
 
 
 def generation_counting(algorithms: Iterable[str]) -> list[str]:
     """How the generations of ``algorithms`` are counted, for those with a statement."""
-    return [GENERATION_COUNTING[a] for a in order(algorithms) if a in GENERATION_COUNTING]
+    methods = dict.fromkeys(method_of(a) for a in order(algorithms))
+    return [GENERATION_COUNTING[m] for m in methods if m in GENERATION_COUNTING]
 
 
 def paper_values(algorithm: str, metric: str | None = None) -> list[PaperValue]:
-    return [p for p in PAPER_VALUES if p.algorithm == algorithm and metric in (None, p.metric)]
+    """The paper's numbers for ``algorithm`` (a group key: those of its method)."""
+    method = method_of(algorithm)
+    return [p for p in PAPER_VALUES if p.algorithm == method and metric in (None, p.metric)]
 
 
 def run_summary(runs: pd.DataFrame, history: pd.DataFrame) -> pd.DataFrame:
