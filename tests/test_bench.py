@@ -45,3 +45,23 @@ def test_every_section_runs_and_writes_finite_figures(tmp_path: Path) -> None:
         numbers = _numbers(figures[section])
         assert numbers, section
         assert all(math.isfinite(x) for x in numbers), section
+
+
+def test_floor_prediction_and_ratio_from_known_costs() -> None:
+    """The floor is the libraries' CPU time over 2 cores; the prediction schedules our jobs in
+    the sweep's order on 2 workers (pipelines.bench.floor)."""
+    from pipelines.bench.floor import SWEEP, makespan, predict
+
+    assert makespan([3.0, 3.0, 2.0, 2.0, 2.0], 2) == 7.0  # 3+2+2 | 3+2
+    assert makespan([5.0, 1.0, 1.0, 1.0], 2) == 5.0
+    costs = {"pycma": 1.0, "eant2_iteration": 2.0}
+    costs |= {"neat_lib_150": 10.0, "neat_step_150": 20.0, "neat_lib_30": 2.0, "neat_step_30": 4.0}
+    figures = predict(costs)
+    iterations = SWEEP.cma_iterations_per_job
+    library = 10 * iterations * 1e-3 + 5 * 100_000 * (10.0 + 2.0) * 1e-3  # seconds
+    assert figures["library_cpu_h"] * 3600 == pytest.approx(library)
+    assert figures["floor_h"] == pytest.approx(figures["library_cpu_h"] / 2)
+    # every cost of ours is twice the library's: perfect packing would give ratio 2 exactly
+    assert figures["ours_cpu_h"] == pytest.approx(2 * figures["library_cpu_h"])
+    assert 2.0 <= figures["ratio"] <= 2.0 * (1 + 1 / 10)
+    assert figures["ratio"] == pytest.approx(figures["predicted_wall_h"] / figures["floor_h"])
