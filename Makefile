@@ -5,10 +5,11 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 EXPERIMENT ?= quick
 
-.PHONY: reproduce test test-fast golden lint bench report ui clean help
+.PHONY: reproduce paper test test-fast golden lint bench report ui clean help
 
 help:
 	@echo "make reproduce   quick reproduction: sweep (experiment=$(EXPERIMENT)) -> MLflow (sqlite) -> PDF report"
+	@echo "make paper       the paper sweep (experiment=paper, hours) -> MLflow -> reports/paper.pdf; run again to resume"
 	@echo "make test        lint, type-check and the whole test suite in $(VENV)"
 	@echo "make test-fast   the same without tests marked slow"
 	@echo "make golden      rewrite tests/golden/histories.json (after a change meant to move numbers)"
@@ -44,6 +45,16 @@ reproduce: $(STAMP)
 	$(BIN)/python -m pipelines.run -m experiment=$(EXPERIMENT) hydra/launcher=joblib
 	$(BIN)/python -m pipelines.report tracking.experiment_name=$(EXPERIMENT) select.parent_run_id=latest
 	@echo "reproduce: report in reports/$(EXPERIMENT).pdf; runs in mlflow.db (make ui)"
+
+# The paper sweep (conf/experiment/paper.yaml: 30 jobs) in a fixed directory with resume=true:
+# run again after an interruption and it continues every unfinished job where it stopped
+# (finished jobs stay as they are, jobs never started start now); then the report of that sweep.
+PAPER_SWEEP ?= multirun/paper
+paper: $(STAMP)
+	$(BIN)/python -m pipelines.run -m experiment=paper hydra/launcher=joblib hydra.launcher.n_jobs=2 \
+		hydra.sweep.dir=$(PAPER_SWEEP) resume=true
+	$(BIN)/python -m pipelines.report tracking.experiment_name=paper select.parent_run_id=latest
+	@echo "paper: report in reports/paper.pdf; runs in mlflow.db (make ui)"
 
 report: $(STAMP)
 	$(BIN)/python -m pipelines.report tracking.experiment_name=$(EXPERIMENT)
