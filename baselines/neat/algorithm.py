@@ -43,6 +43,7 @@ from neat.species import DefaultSpeciesSet, Species
 
 from baselines.neat.config import NEATParams, ini_text, neat_config, write_ini
 from baselines.neat.evaluate import compile_genome, evaluate_genomes
+from baselines.neat.species import OneSpeciesSet
 from eant2.protocol import ALGORITHMS, Controller, Metrics, Task
 
 __all__ = [
@@ -98,17 +99,23 @@ def _with_random(state: RandomState | int, run: Callable[[], T]) -> tuple[T, Ran
 
 
 def _detach(species: DefaultSpeciesSet) -> tuple[DefaultSpeciesSet, int]:
-    """``species`` without its key counter (``indexer``), and the counter's next value."""
+    """``species`` without its key counter (``indexer``), and the counter's next value; as
+    neat-python's own ``DefaultSpeciesSet`` (``OneSpeciesSet`` adds behaviour, no data), so a
+    state and its checkpoint hold the classes they held before the speciation lever."""
     next_key = next(species.indexer)
     species.indexer = None
     for s in species.species.values():
         s.fitness_history = [max(s.fitness_history)] if s.fitness_history else []
+    if type(species) is not DefaultSpeciesSet:
+        plain = DefaultSpeciesSet.__new__(DefaultSpeciesSet)
+        plain.__dict__.update(species.__dict__)
+        species = plain
     return species, next_key
 
 
 def _copy_species(species: DefaultSpeciesSet, next_key: int) -> DefaultSpeciesSet:
     """A copy that neat-python may change in place (genomes are shared, not copied)."""
-    copied = DefaultSpeciesSet(species.species_set_config, ReporterSet())
+    copied = OneSpeciesSet(species.species_set_config, ReporterSet())
     copied.indexer = count(next_key)
     copied.genome_to_species = dict(species.genome_to_species)
     for sid, s in species.species.items():

@@ -53,6 +53,7 @@ from neat.genome import DefaultGenomeConfig
 from neat.math_util import stat_functions
 
 from baselines.neat.functions import ACTIVATIONS, AGGREGATIONS
+from baselines.neat.species import OneSpeciesSet
 
 INIT_TYPES: tuple[str, ...] = ("gaussian", "uniform")
 
@@ -310,10 +311,13 @@ def neat_config(params: NEATParams) -> neat.Config:
     """
     with tempfile.TemporaryDirectory(prefix="neat-config-") as folder:
         path = write_ini(params, Path(folder) / "neat.ini")
-        return neat.Config(
+        config = neat.Config(
             neat.DefaultGenome,
             neat.DefaultReproduction,
-            neat.DefaultSpeciesSet,
+            neat.DefaultSpeciesSet,  # the INI section neat-python reads: [DefaultSpeciesSet]
             neat.DefaultStagnation,
             str(path),
         )
+    # neat-python's speciation minus the distances that change nothing (same results)
+    config.species_set_type = OneSpeciesSet
+    return config

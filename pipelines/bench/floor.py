@@ -18,6 +18,11 @@ sweep's order (``conf/experiment/paper.yaml``: longest first) on 2 workers, each
 as ``hydra/launcher=joblib`` runs them. It leaves out job start-up and the store (seconds a job)
 and assumes 2 free cores; the machine is shared (``load_average``).
 
+neat-python's part of the floor is neat-python as shipped (``DefaultSpeciesSet``); our NEAT step
+uses the speciation lever (``baselines.neat.species.OneSpeciesSet``: the same species, without
+the genome distances a certain single species does not need), measured side by side here as
+one ``speciate`` of the same evolved population by each class (``speciation_lever``).
+
 The sweep's sizes (``SWEEP``): EANT2 2 variants x 5 seeds x generations 0..15; every CMA-ES run
 stops at the 500-iteration cap (true of every run so far: ``cma_stopped_cap``), so a seed makes
 ``500 x RUNS_PER_GENERATION`` iterations; NEAT 5 seeds x 100,000 generations at 150 and 5 at
@@ -30,20 +35,25 @@ generation 15 and more than most of ours, in the floor and the prediction alike.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import os
 import random
 import statistics
 import sys
 import time
+from itertools import count
 from typing import Any
 
 import cma
 import neat
 import numpy as np
+from neat.reporting import ReporterSet
+from neat.species import DefaultSpeciesSet
 
-from baselines.neat import NEATParams
+from baselines.neat import NEAT, NEATParams
 from baselines.neat.config import neat_config
+from baselines.neat.species import OneSpeciesSet
 from eant2.tasks.visual_servoing import load_task
 from pipelines.bench.eant2 import iteration_split
 from pipelines.bench.neat import _generations
@@ -108,8 +118,11 @@ def pycma_ms(n: int, iterations: int) -> float:
 
 def neat_library_ms(pop_size: int, warmup: int, measured: int) -> float:
     """CPU milliseconds of one neat-python generation at ``pop_size`` on a zero-cost fitness
-    (median); Python's global ``random`` is seeded for it and restored afterwards."""
+    (median), with neat-python's own classes as shipped (``DefaultSpeciesSet``, not our
+    ``OneSpeciesSet``); Python's global ``random`` is seeded for it and restored afterwards."""
     values = np.random.default_rng(0)
+    config = copy.copy(neat_config(NEATParams(pop_size=pop_size)))
+    config.species_set_type = DefaultSpeciesSet
 
     def fitness(genomes: list[tuple[int, Any]], _: Any) -> None:
         for (_, genome), f in zip(genomes, -values.random(len(genomes)), strict=True):
@@ -118,7 +131,7 @@ def neat_library_ms(pop_size: int, warmup: int, measured: int) -> float:
     saved = random.getstate()
     try:
         random.seed(0)
-        population = neat.Population(neat_config(NEATParams(pop_size=pop_size)))
+        population = neat.Population(config)
         population.run(fitness, warmup)
         times = []
         for _ in range(measured):
@@ -128,6 +141,34 @@ def neat_library_ms(pop_size: int, warmup: int, measured: int) -> float:
     finally:
         random.setstate(saved)
     return 1e3 * statistics.median(times)
+
+
+def speciation_ms(task: Any, pop_size: int, warmup: int, repeats: int) -> dict[str, float]:
+    """The speciation lever side by side: CPU ms of one ``speciate`` of the same evolved
+    population (``warmup`` NEAT generations) by neat-python's ``DefaultSpeciesSet`` and by
+    ``OneSpeciesSet`` (median of ``repeats``, alternating); both must give the same species."""
+    params = NEATParams(pop_size=pop_size)
+    config = neat_config(params)
+    algorithm = NEAT(params)
+    state = algorithm.init(task, np.random.default_rng(0))
+    for _ in range(warmup):
+        state, _ = algorithm.step(state)
+    times: dict[str, list[float]] = {"default": [], "one_species": []}
+    outcome = {}
+    for _ in range(repeats):
+        for name, cls in (("default", DefaultSpeciesSet), ("one_species", OneSpeciesSet)):
+            species = cls(config.species_set_config, ReporterSet())
+            species.indexer = count(state.next_species_key)
+            species.species = copy.deepcopy(state.species.species)
+            start = time.process_time()
+            species.speciate(config, state.population, state.generation)
+            times[name].append(time.process_time() - start)
+            ((sid, s),) = species.species.items()
+            outcome[name] = (sid, s.representative.key, list(s.members))
+    if outcome["default"] != outcome["one_species"]:
+        raise AssertionError("OneSpeciesSet and DefaultSpeciesSet disagree")
+    default, one = (1e3 * statistics.median(times[k]) for k in ("default", "one_species"))
+    return {"default_ms": default, "one_species_ms": one, "saved_ms": default - one}
 
 
 def makespan(jobs: list[float], workers: int) -> float:
@@ -183,15 +224,35 @@ def run(quick: bool) -> dict[str, Any]:
         costs[f"neat_lib_{pop}"] = neat_library_ms(pop, warmup, measured)
         costs[f"neat_step_{pop}"] = _generations(task, pop, warmup, measured)["step_cpu_ms"]
     figures = predict(costs)
+    lever = {
+        f"pop_{pop}": speciation_ms(task, pop, warmup, repeats=5 if quick else 30)
+        for pop, _ in SWEEP.neat_jobs
+    }
+    saved = sum(
+        seeds * SWEEP.neat_generations * lever[f"pop_{pop}"]["saved_ms"] / 1e3
+        for pop, seeds in SWEEP.neat_jobs
+    )
+    lever["sweep_cpu_h_saved"] = saved / 3600
     print(
         "floor: libraries alone {floor_h:.2f} h on 2 cores | our prediction {predicted_wall_h:.2f}"
         " h | ratio {ratio:.2f} (goal <= 1.25)".format(**figures),
         file=sys.stderr,
         flush=True,
     )
+    print(
+        "floor: speciation lever, one speciate at population 150: neat-python {d:.2f} ms,"
+        " OneSpeciesSet {o:.2f} ms; {h:.2f} CPU hours of the sweep saved".format(
+            d=lever["pop_150"]["default_ms"],
+            o=lever["pop_150"]["one_species_ms"],
+            h=lever["sweep_cpu_h_saved"],
+        ),
+        file=sys.stderr,
+        flush=True,
+    )
     return {
         "costs_ms": costs,
         **figures,
+        "speciation_lever": lever,
         "n_weights": N_WEIGHTS,
         "load_average": [load_before, os.getloadavg()[0]],
     }
