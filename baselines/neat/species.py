@@ -46,7 +46,7 @@ def distance_bound(genome_config: Any) -> float:
     return max(node, disjoint) + max(connection, disjoint)
 
 
-class OneSpeciesSet(DefaultSpeciesSet):  # type: ignore[misc]
+class OneSpeciesSet(DefaultSpeciesSet):
     """``DefaultSpeciesSet`` that skips the distances of a certain single species."""
 
     def speciate(self, config: Any, population: dict[int, Any], generation: int) -> None:
