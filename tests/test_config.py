@@ -213,6 +213,7 @@ PAPER_RUNS = {
     "neat_pop150": ("neat", "pop150", 100_000, ("pop_size", 150)),
     "eant2_paper_rule": ("eant2", "paper-rule", 15, ("mutation_subnetwork_input_sd", 0.0)),
     "eant2_sd1_deviation": ("eant2", "sd1-deviation", 15, ("mutation_subnetwork_input_sd", 1.0)),
+    "fixed_cmaes": ("fixed_cmaes", None, 20, ("hidden", 6)),
     "neat_pop30": ("neat", "pop30", 100_000, ("pop_size", 30)),
     "jacobian": ("jacobian", None, 1, ("damping", 1.0)),
     "no_move": ("no_move", None, 1, ("name", "no_move")),
@@ -220,7 +221,8 @@ PAPER_RUNS = {
 
 
 def test_paper_sweep_runs_every_variant_five_times(registry: Registry) -> None:
-    """EANT2 x 2 variants, NEAT x 2 populations, the Jacobian and no movement, 5 seeds each; the
+    """EANT2 x 2 variants, NEAT x 2 populations, the fixed-topology ablation, the Jacobian and no
+    movement, 5 seeds each; the
     longest jobs first, so two workers stay busy to the end."""
     assert check(["-m", "experiment=paper"], registry) == 5 * len(PAPER_RUNS)
     params = _compose(["experiment=paper"]).hydra.sweeper.params
