@@ -232,7 +232,8 @@ def test_summary_matches_the_logged_values(
     assert references["jacobian"]["value"] == -0.6112
     assert references["jacobian"]["source"] == "runs, n=3"
     pdf = outputs.pdf.read_bytes()
-    assert len(re.findall(rb"/Type\s*/Page\b(?!s)", pdf)) == len(contents.pages) == 6
+    # 7: the 6 pages, then "Beyond the paper" (issue 16; a note: the made-up v2 checksum)
+    assert len(re.findall(rb"/Type\s*/Page\b(?!s)", pdf)) == len(contents.pages) == 7
     assert document["dataset"] == {"name": "v2", "sha256": dataset_tags("v2")["dataset_sha256"]}
 
 

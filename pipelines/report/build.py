@@ -31,7 +31,7 @@ from mlflow.exceptions import MlflowException
 
 from eant2.genome import Genome
 from pipelines.config import CONF_DIR
-from pipelines.report import summary
+from pipelines.report import beyond, summary
 from pipelines.report.curves import Curves, PlotSettings, style
 from pipelines.report.data import (
     ExperimentData,
@@ -105,6 +105,7 @@ def assemble(client: MlflowClient, data: ExperimentData, plot: PlotSettings) -> 
             notes.append(f"Network page omitted: no selected run logged {GENOME_ARTIFACT}.")
         else:
             pages.append(network)
+        pages += [Page(title, figure) for title, figure in beyond.pages(client, data, per_run)]
         meta = Meta(
             data.selection.experiment_name,
             data.experiment_id,
