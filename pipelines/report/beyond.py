@@ -168,13 +168,16 @@ def figure(beyond: Beyond) -> Figure:
     if beyond.closed_loop.empty:
         return message_figure(TITLE, "\n".join(textwrap.fill(n, 110) for n in notes))
     fig = Figure(figsize=PAGE, layout="constrained")
-    grid = fig.add_gridspec(3, 2, height_ratios=[3.2, 1.6, 0.6])
-    for column, damping in enumerate(DAMPINGS):
-        _loop_panel(fig.add_subplot(grid[0, column]), beyond.closed_loop, damping)
-    handles, labels = fig.axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside upper center", ncols=len(labels), fontsize=8.5)
-    _table(fig.add_subplot(grid[1, :]), *_table_rows(beyond))
-    text = fig.add_subplot(grid[2, :])
+    grid = fig.add_gridspec(4, 2, height_ratios=[0.15, 3.2, 1.6, 0.6])
+    panels = [fig.add_subplot(grid[1, column]) for column in range(len(DAMPINGS))]
+    for ax, damping in zip(panels, DAMPINGS, strict=True):
+        _loop_panel(ax, beyond.closed_loop, damping)
+    legend = fig.add_subplot(grid[0, :])  # a row of its own: never over a curve or the title
+    legend.set_axis_off()
+    handles, labels = panels[0].get_legend_handles_labels()
+    legend.legend(handles, labels, loc="center", ncols=len(labels), fontsize=8.5, frameon=False)
+    _table(fig.add_subplot(grid[2, :]), *_table_rows(beyond))
+    text = fig.add_subplot(grid[3, :])
     text.set_axis_off()
     how = (
         "Each step looks (image features and the 10 inputs at the current pose) and moves by A "
