@@ -177,25 +177,15 @@ def test_scores_are_cached_per_run_and_keyed(
     assert fresh.one_step.set_index("run_id").loc[c.run_id, "v2 train"] == expected
 
 
-def test_the_pdf_gains_the_pages(
-    store: tuple[str, Path], monkeypatch: pytest.MonkeyPatch, tmp_path: Path
-) -> None:
-    settings = report.Settings(
-        store[0], Selection("smoke"), tmp_path / "with", False, PlotSettings()
-    )
+def test_the_pdf_gains_the_pages(store: tuple[str, Path], tmp_path: Path) -> None:
+    settings = report.Settings(store[0], Selection("smoke"), tmp_path, False, PlotSettings())
     _, outputs = report.build_report(settings)
     titles = json.loads(outputs.json.read_text())["pages"]
     assert titles[-2:] == [beyond.TITLE, beyond.NEAT_TITLE]
-    monkeypatch.setattr(beyond, "pages", lambda *args: [])
-    without = report.Settings(
-        store[0], Selection("smoke"), tmp_path / "without", False, PlotSettings()
-    )
-    _, bare = report.build_report(without)
-    assert json.loads(bare.json.read_text())["pages"] == titles[:-2]
-    pdfs = (outputs.pdf, bare.pdf)
-    counts = [len(re.findall(rb"/Type\s*/Page\b(?!s)", p.read_bytes())) for p in pdfs]
-    assert counts == [len(titles), len(titles) - 2]
-    if shutil.which("pdftotext"):  # poppler: the page's title is text on the page
+    assert beyond.TITLE not in titles[:-2] and len(titles) == 8  # title + 5 + these 2
+    pdf = outputs.pdf.read_bytes()
+    assert len(re.findall(rb"/Type\s*/Page\b(?!s)", pdf)) == len(titles)
+    if shutil.which("pdftotext"):  # poppler: the page's title is text on that page
         at = str(len(titles) - 1)
         text = subprocess.run(
             ["pdftotext", "-f", at, "-l", at, str(outputs.pdf), "-"],
