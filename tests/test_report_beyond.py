@@ -146,13 +146,16 @@ def test_runs_without_a_controller_and_other_data_sets_are_notes(
     client, per_run, _ = page
     elsewhere = client.create_experiment("bare", (store[1] / "bare").as_uri())  # smoke's stays v2
     bare = client.create_run(elsewhere, tags={"algorithm": "eant2", "seed": "7"})
-    extra = (
-        per_run[per_run["algorithm"] == "eant2"].iloc[[0]].assign(run_id=bare.info.run_id, seed=7)
-    )
-    found = beyond_data.collect(client, "v2", "", pd.concat([per_run, extra], ignore_index=True))
-    (note,) = found.notes
-    assert "EANT2 seed 7" in note and "no best/genome.json" in note
-    assert 7 not in set(found.closed_loop["seed"].dropna())
+    broken = client.create_run(elsewhere, tags={"algorithm": "eant2", "seed": "8"})
+    client.log_dict(broken.info.run_id, {"genes": "none", "n_inputs": 10}, "best/genome.json")
+    first = per_run[per_run["algorithm"] == "eant2"].iloc[[0]]
+    extra = [first.assign(run_id=r.info.run_id, seed=s) for r, s in ((bare, 7), (broken, 8))]
+    found = beyond_data.collect(client, "v2", "", pd.concat([per_run, *extra], ignore_index=True))
+    missing, invalid = found.notes
+    assert "EANT2 seed 7" in missing and "no best/genome.json" in missing
+    assert "EANT2 seed 8" in invalid and "genome" in invalid
+    assert {7, 8}.isdisjoint(found.closed_loop["seed"].dropna())
+    assert len(found.controllers) == len(LEARNERS)
     other = beyond_data.collect(client, "v1", "", per_run)
     assert other.closed_loop.empty and other.one_step.empty and "data set v1" in other.notes[0]
     drawn = beyond.figure(other)

@@ -7,4 +7,6 @@
 - ``summary``: per-run and per-method numbers, the paper's values;
 - ``curves``, ``figures``: the plots (Fig. 3, against compute, training vs test);
 - ``network``: the best network's drawing; ``pages``: the title and summary pages.
+- ``beyond`` (numbers: ``beyond_data``): the page "Beyond the paper" (issue 16: closed loop,
+  unseen teach poses, image noise) and the best NEAT network (``neat_network``).
 """

@@ -195,7 +195,7 @@ def figure(beyond: Beyond) -> Figure:
 def neat_page(beyond: Beyond, per_run: pd.DataFrame) -> tuple[str, Figure] | None:
     """The best run (final best fitness) whose controller is a NEAT genome, drawn."""
     neat = {c.run_id: c for c in beyond.controllers if c.file == NEAT_GENOME_FILE}
-    ranked = per_run[per_run["run_id"].isin(neat)]
+    ranked = per_run[per_run["run_id"].isin(list(neat))]
     if ranked.empty:
         return None
     run = ranked.sort_values("final_best_fitness", ascending=False).iloc[0]

@@ -191,9 +191,17 @@ def cached_score(
         cached = json.loads(path.read_text())
         if cached.get("key") == key:
             return dict(cached["figures"])
-    except (OSError, ValueError, AttributeError):
-        pass
-    figures = score(closedloop.from_controller(_load(controller).controller), loaded)
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        pass  # no cache, or a broken one: computed afresh and rewritten
+    loaded_controller = _load(controller)
+    task = loaded[DATASET].task
+    shape = (loaded_controller.n_inputs, loaded_controller.n_outputs)
+    if shape != (task.n_inputs, task.n_outputs):
+        raise ValueError(
+            f"{loaded_controller.kind} has {shape[0]} inputs and {shape[1]} outputs; the "
+            f"benchmark needs {task.n_inputs} and {task.n_outputs}"
+        )
+    figures = score(closedloop.from_controller(loaded_controller.controller), loaded)
     try:
         folder.mkdir(parents=True, exist_ok=True)
         partial = path.with_name(f".{path.name}.partial")
