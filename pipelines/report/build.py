@@ -2,12 +2,14 @@
 
 DESIGN.md, "Report"; issue 7. ``build_report`` reads the runs of one MLflow experiment with their
 full histories (``pipelines.report.data``), computes the summary (``pipelines.report.summary``),
-draws the pages (``figures``, ``network``, ``pages``) and writes one multi-page PDF plus a CSV
-(one row per run) and a JSON summary into ``output_dir``, named after the experiment. The three
-files are logged to the parent run(s) of the selected runs under ``report/``.
+draws the pages (``figures``, ``network``, ``pages``, ``comparepage``) and writes one multi-page
+PDF plus a CSV (one row per run), a JSON summary and ``<experiment>.compare.csv`` (the published
+numbers beside ours, ``pipelines.report.compare``) into ``output_dir``, named after the
+experiment. The four files are logged to the parent run(s) of the selected runs under ``report/``.
 
 Pages: title; Fig. 3 (skipped if no method has more than one generation); fitness against
-compute; training vs test fitness; summary table; the best network whose run logged
+compute; training vs test fitness; summary table; the three comparison pages (published
+numbers, equal budgets, departures from the papers); the best network whose run logged
 ``best/genome.json`` (skipped if none did). A skipped page is named on the title page.
 """
 
@@ -31,7 +33,7 @@ from mlflow.exceptions import MlflowException
 
 from eant2.genome import Genome
 from pipelines.config import CONF_DIR
-from pipelines.report import summary
+from pipelines.report import compare, comparepage, summary
 from pipelines.report.curves import Curves, PlotSettings, style
 from pipelines.report.data import (
     ExperimentData,
@@ -75,6 +77,7 @@ class Contents:
     comparison: pd.DataFrame  # the paper's values next to ours (summary.paper_comparison)
     references: tuple[summary.Reference, ...]
     pages: tuple[Page, ...]
+    compare: compare.Tables  # the comparison pages' tables (pipelines.report.compare)
 
 
 def assemble(client: MlflowClient, data: ExperimentData, plot: PlotSettings) -> Contents:
@@ -83,6 +86,7 @@ def assemble(client: MlflowClient, data: ExperimentData, plot: PlotSettings) -> 
     per_algorithm = summary.algorithm_summary(per_run, data.history)
     comparison = summary.paper_comparison(per_run, data.history)
     references = summary.reference_levels(per_algorithm, per_run)
+    tables = compare.tables(per_run, data.history)
     curves = Curves.build(per_run, data.history, references)
     notes = [
         f"{summary.label(a)}: no run has logged a metric yet (on the title page only)."
@@ -100,6 +104,7 @@ def assemble(client: MlflowClient, data: ExperimentData, plot: PlotSettings) -> 
         )
         pages.append(Page("training vs test fitness", generalisation_figure(curves, plot)))
         pages.append(Page("summary table", summary_figure(per_algorithm, comparison, per_run)))
+        pages += [Page(title, figure) for title, figure in comparepage.figures(tables)]
         network = _network_page(client, per_run)
         if network is None:
             notes.append(f"Network page omitted: no selected run logged {GENOME_ARTIFACT}.")
@@ -119,7 +124,9 @@ def assemble(client: MlflowClient, data: ExperimentData, plot: PlotSettings) -> 
         titles = [p.title for p in pages]
         cover = title_figure(meta, per_run, references, titles, notes, plot)
     pages.insert(0, Page("title", cover))
-    return Contents(meta, per_run, per_algorithm, comparison, tuple(references), tuple(pages))
+    return Contents(
+        meta, per_run, per_algorithm, comparison, tuple(references), tuple(pages), tables
+    )
 
 
 def _network_page(client: MlflowClient, per_run: pd.DataFrame) -> Page | None:
@@ -151,6 +158,7 @@ class Outputs:
     pdf: Path
     csv: Path
     json: Path
+    compare: Path  # the published numbers beside ours, one row per value and group
 
 
 def output_paths(output_dir: Path, experiment_name: str) -> Outputs:
@@ -163,7 +171,8 @@ def output_paths(output_dir: Path, experiment_name: str) -> Outputs:
     if not os.access(output_dir, os.W_OK | os.X_OK):
         raise ReportError(f"output_dir={str(output_dir)!r}: not writable")
     stem = re.sub(r"[^A-Za-z0-9._-]+", "_", experiment_name).strip("._") or "experiment"
-    return Outputs(*(output_dir / f"{stem}.{suffix}" for suffix in ("pdf", "csv", "json")))
+    suffixes = ("pdf", "csv", "json", "compare.csv")
+    return Outputs(*(output_dir / f"{stem}.{suffix}" for suffix in suffixes))
 
 
 def write(contents: Contents, outputs: Outputs) -> None:
@@ -188,6 +197,7 @@ def write(contents: Contents, outputs: Outputs) -> None:
         params = [c for c in per_run.columns if str(c).startswith("params.")]
         per_run = per_run[[c for c in per_run.columns if c not in params] + params]
         per_run.to_csv(outputs.csv, index=False)  # the summary first, then the run's config
+        contents.compare.published.to_csv(outputs.compare, index=False)
         outputs.json.write_text(json.dumps(summary_document(contents), indent=2) + "\n")
     except OSError as error:
         partial.unlink(missing_ok=True)
@@ -214,6 +224,10 @@ def summary_document(contents: Contents) -> dict[str, Any]:
             "references": [dataclasses.asdict(r) for r in contents.references],
             "algorithms": summary.records(contents.per_algorithm),
             "paper": summary.records(contents.comparison),
+            "compare": {
+                name: summary.records(getattr(contents.compare, name))
+                for name in ("published", "budgets", "deviations")
+            },
             "runs": summary.records(
                 contents.per_run[[c for c in contents.per_run if not str(c).startswith("params.")]]
             ),
@@ -222,9 +236,9 @@ def summary_document(contents: Contents) -> dict[str, Any]:
 
 
 def publish(client: MlflowClient, contents: Contents, outputs: Outputs) -> list[str]:
-    """Log the three files to every parent run of the selection, under ``report/``."""
+    """Log the four files to every parent run of the selection, under ``report/``."""
     for parent in contents.meta.parent_run_ids:
-        for path in (outputs.pdf, outputs.csv, outputs.json):
+        for path in (outputs.pdf, outputs.csv, outputs.json, outputs.compare):
             client.log_artifact(parent, str(path), artifact_path="report")
     return list(contents.meta.parent_run_ids)
 
@@ -241,7 +255,8 @@ def build_report(settings: Settings) -> tuple[Contents, Outputs]:
     n = len(contents.per_run)
     print(f"report: {n} run{'s' * (n != 1)} ({runs}) of {settings.selection.experiment_name}")
     print(
-        f"report: wrote {outputs.pdf} ({len(contents.pages)} pages), {outputs.csv}, {outputs.json}"
+        f"report: wrote {outputs.pdf} ({len(contents.pages)} pages), {outputs.csv}, "
+        f"{outputs.json}, {outputs.compare}"
     )
     if settings.log_to_mlflow:
         logged = publish(client, contents, outputs)
