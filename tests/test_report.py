@@ -232,7 +232,7 @@ def test_summary_matches_the_logged_values(
     assert references["jacobian"]["value"] == -0.6112
     assert references["jacobian"]["source"] == "runs, n=3"
     pdf = outputs.pdf.read_bytes()
-    assert len(re.findall(rb"/Type\s*/Page\b(?!s)", pdf)) == len(contents.pages) == 6
+    assert len(re.findall(rb"/Type\s*/Page\b(?!s)", pdf)) == len(contents.pages) == 9
     assert document["dataset"] == {"name": "v2", "sha256": dataset_tags("v2")["dataset_sha256"]}
 
 
@@ -292,7 +292,7 @@ def test_network_page_draws_the_best_runs_genome(
     contents, _ = built
     finished = [r for r in _logged(store, "eant2") if r.genome is not None]
     best = max(finished, key=lambda r: r.history["best_fitness"][-1])
-    page = contents.pages[5]
+    page = next(p for p in contents.pages if p.title == "the best network's structure")
     assert best.run_id[:12] in page.figure.get_suptitle()
     structure = from_genome(Genome.from_dict(best.genome))
     ax = page.figure.axes[0]
@@ -415,7 +415,12 @@ def test_command_line(store: tuple[str, SyntheticExperiment], tmp_path: Path) ->
     assert done.stderr == ""
     assert (tmp_path / "out" / "quick.pdf").is_file()
     artifacts = MlflowClient(uri).list_artifacts(logged.parent_run_id, "report")
-    assert sorted(Path(a.path).name for a in artifacts) == ["quick.csv", "quick.json", "quick.pdf"]
+    assert sorted(Path(a.path).name for a in artifacts) == [
+        "quick.compare.csv",
+        "quick.csv",
+        "quick.json",
+        "quick.pdf",
+    ]
     assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no outputs/, .hydra/, report.log
 
 

@@ -6,5 +6,7 @@
 - ``history``: their metric histories, with the generation each MLflow step is;
 - ``summary``: per-run and per-method numbers, the paper's values;
 - ``curves``, ``figures``: the plots (Fig. 3, against compute, training vs test);
-- ``network``: the best network's drawing; ``pages``: the title and summary pages.
+- ``network``: the best network's drawing; ``pages``: the title and summary pages;
+- ``published``: the papers' numbers and our departures; ``compare``: ours beside them and the
+  equal-budget tests; ``comparepage``: their three pages.
 """
