@@ -40,6 +40,10 @@ TEST_NOTE = (
     "budget of the two groups' runs and log-spaced points below it; each run's best fitness so "
     "far at a budget is that of its last generation within it."
 )
+EANT2_NOTE = (
+    "PRUNE09 runs: their mean [min, max] (count).\nTrain/test: 100 |test − train| / |train| of "
+    "the best network of every generation, per run (max, mean), then over seeds."
+)
 _DIGITS = {"best_size": 1, "best_hidden": 1}
 
 
@@ -142,8 +146,12 @@ def _wide(
     return header, rows, legend
 
 
-def _widths(header: Sequence[str]) -> list[float]:
-    widths = [0.055, 0.15, 0.095, 0.145, 0.09, 0.09, 0.025, 0.075, 0.075, 0.09, 0.09]
+#: Column widths of the wide table (before scaling to the page): EANT2's, NEAT's.
+WIDE_EANT2 = (0.055, 0.15, 0.095, 0.145, 0.09, 0.09, 0.025, 0.075, 0.075, 0.09, 0.09)
+WIDE_NEAT = (0.055, 0.17, 0.13, 0.06, 0.1, 0.1, 0.025, 0.075, 0.075, 0.1, 0.1)
+
+
+def _widths(header: Sequence[str], widths: Sequence[float] = WIDE_EANT2) -> list[float]:
     used = widths[: len(header)]
     return [w / sum(used) for w in used]
 
@@ -155,7 +163,7 @@ def eant2_figure(tables: compare.Tables) -> Figure:
     _table(
         ax,
         "EANT2: DAGM07 4.3, CIMI08 Fig. 9 and train/test deviation, PRUNE09 Fig. 8 "
-        f"(over seeds: mean ± sd, min – max, n)\n{legend}",
+        f"(over seeds: mean ± sd, min – max, n)\n{legend}.\n{EANT2_NOTE}",
         header,
         rows,
         fontsize=7.5,
@@ -201,7 +209,14 @@ def neat_figure(tables: compare.Tables) -> Figure:
     budgets = budget_rows(tables.budgets)
     fig = Figure(figsize=PAGE, layout="constrained")
     top, bottom, note = fig.subplots(3, 1, height_ratios=[len(rows) + 2, len(budgets) + 2, 3.2])
-    _table(top, f"NEAT and the baselines: DAGM07 4.3. {legend}", header, rows, 8, _widths(header))
+    _table(
+        top,
+        f"NEAT and the baselines: DAGM07 4.3. {legend}",
+        header,
+        rows,
+        8,
+        _widths(header, WIDE_NEAT),
+    )
     head = ["A", "B", "budget", "at", "A: mean ± sd (n)", "B: mean ± sd (n)", "A − B"]
     head += ["95 % bootstrap CI", "U", "Mann-Whitney p (primary)"]
     widths = [0.12, 0.12, 0.07, 0.09, 0.13, 0.13, 0.06, 0.11, 0.03, 0.14]
