@@ -267,3 +267,17 @@ def test_the_pdf_json_and_csv_gain_the_comparison(
     csv = pd.read_csv(outputs.compare)
     assert len(csv) == len(contents.compare.published)
     assert set(csv["source"]) == {"DAGM07", "CIMI08", "PRUNE09"}
+
+
+def test_a_selection_without_the_papers_methods_draws_empty_tables(
+    store: tuple[str, SyntheticExperiment],
+) -> None:
+    """A method the papers do not report on (here: relabelled runs) gives no row and no test,
+    and the pages still draw."""
+    uri, _ = store
+    data = load_experiment(open_client(uri), Selection("paper", algorithms=("jacobian",)))
+    per_run = run_summary(data.runs, data.history).assign(algorithm="fixed_cmaes")
+    empty = compare.tables(per_run, data.history)
+    assert empty.published.empty and empty.budgets.empty
+    assert list(empty.published.columns) == list(compare.PUBLISHED_COLUMNS)
+    assert [title for title, _ in comparepage.figures(empty)] == list(comparepage.TITLES)

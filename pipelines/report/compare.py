@@ -116,6 +116,13 @@ def _statistic(values: pd.Series, fitness: pd.Series, statistic: str) -> float:
     return float(values.mean())
 
 
+PUBLISHED_COLUMNS: tuple[str, ...] = (
+    *("source", "method", "group", "role", "primary", "metric", "generation", "text"),
+    *("statistic", "published", "published_runs", "ours_generation", "n", "mean", "sd"),
+    *("min", "max", "ours", "difference"),
+)
+
+
 def published_table(per_run: pd.DataFrame, history: pd.DataFrame) -> pd.DataFrame:
     """One row per published value and group of its method (module docstring)."""
     base = basis(per_run)
@@ -149,8 +156,8 @@ def published_table(per_run: pd.DataFrame, history: pd.DataFrame) -> pd.DataFram
                     "difference": ours - value.value,
                 }
             )
-    frame = pd.DataFrame(rows, columns=list(rows[0]) if rows else ["source", "group"])
-    return frame.astype({c: "Int64" for c in ("generation", "ours_generation") if c in frame})
+    frame = pd.DataFrame(rows, columns=PUBLISHED_COLUMNS)
+    return frame.astype({"generation": "Int64", "ours_generation": "Int64"})
 
 
 def best_at_budgets(curve: pd.DataFrame, axis: str, budgets: np.ndarray) -> np.ndarray:
