@@ -259,7 +259,7 @@ def deviations_figure(tables: compare.Tables) -> Figure:
     table.set_fontsize(7.5)
     for (row, _), cell in table.get_celld().items():
         lines = 1 if row == 0 else max(c.count("\n") + 1 for c in rows[row - 1])
-        cell.set_height(0.021 * lines + 0.012)
+        cell.set_height(0.02 * lines + 0.01)
         cell.set_edgecolor("0.8")
         if row == 0:
             cell.set_facecolor("#e8e8f0")

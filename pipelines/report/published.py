@@ -153,6 +153,19 @@ DEVIATIONS: tuple[Deviation, ...] = (
         "mutation_*; conf/algorithm/eant2.yaml",
     ),
     Deviation(
+        "EANT2 similarity",
+        '"similar": derived by changing connections only, not adding neurons',
+        "the same hidden-neuron set (neuron ids track ancestry); a structure's copies count "
+        "towards its group",
+        "eant2/selection.py, eant2/genome.py",
+    ),
+    Deviation(
+        "EANT2 generations",
+        "Fig. 3 counts generations, generation 0 not named",
+        "generation 0 = the minimal network after CMA-ES (as CIMI08 Fig. 9, PRUNE09 Fig. 8)",
+        "eant2/algorithm.py",
+    ),
+    Deviation(
         "activations",
         "not published",
         "hidden tanh, outputs identity (EANT2 and NEAT)",
@@ -187,7 +200,8 @@ DEVIATIONS: tuple[Deviation, ...] = (
     Deviation(
         "NEAT species",
         "number of species set to 1; species die of age in NEAT4J",
-        "one species by threshold (compatibility_threshold 1e9), never removed as stagnant",
+        "one species by threshold (compatibility_threshold 1e9), never removed as stagnant; "
+        "elitism 1, survival_threshold 0.2 (neat-python values)",
         "baselines/neat/config.py, species.py",
     ),
     Deviation(
