@@ -185,7 +185,7 @@ def test_the_pdf_gains_the_pages(store: tuple[str, Path], tmp_path: Path) -> Non
     _, outputs = report.build_report(settings)
     titles = json.loads(outputs.json.read_text())["pages"]
     assert titles[-2:] == [beyond.TITLE, beyond.NEAT_TITLE]
-    assert beyond.TITLE not in titles[:-2] and len(titles) == 8  # title + 5 + these 2
+    assert beyond.TITLE not in titles[:-2] and len(titles) == 11  # title + 5 + 3 compare + 2
     pdf = outputs.pdf.read_bytes()
     assert len(re.findall(rb"/Type\s*/Page\b(?!s)", pdf)) == len(titles)
     if shutil.which("pdftotext"):  # poppler: the page's title is text on that page
