@@ -221,11 +221,15 @@ def test_a_candidate_scores_the_same_whatever_its_batch(task: VisualServoing) ->
     assert np.all(together.badness[4] > 0) and np.all(together.badness[0] == 0)
 
 
-def test_tiled_constants_are_a_bounded_cache_that_is_not_pickled(task: VisualServoing) -> None:
+def test_tiled_constants_are_a_bounded_cache_that_is_not_pickled(
+    task: VisualServoing, monkeypatch: pytest.MonkeyPatch
+) -> None:
     import pickle
 
+    from eant2.tasks import kernel
     from eant2.tasks.visual_servoing import TILE_CACHE_SIZE
 
+    monkeypatch.setattr(kernel, "ACTIVE", "numpy")  # the tiles serve the numpy path only
     rng = np.random.default_rng(6)
     empty = len(pickle.dumps(task))
     values = {k: task.fitness(random_moves(rng, (k,), 5.0)) for k in range(1, TILE_CACHE_SIZE + 3)}

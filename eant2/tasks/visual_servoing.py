@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from eant2.tasks import geometry
+from eant2.tasks import geometry, kernel
 from eant2.tasks.dataset import (
     DEFAULT_DATASET,
     EXPECTED_SHA256,
@@ -209,12 +209,20 @@ class VisualServoing:
         return self.test.inputs
 
     def fitness(self, moves: FloatArray) -> FloatArray:
-        """Eq. (1) on the training tasks: moves (..., N, 3) -> (...), in [-sqrt(caps), 0]."""
+        """Eq. (1) on the training tasks: moves (..., N, 3) -> (...), in [-sqrt(caps), 0].
+        By ``kernel.ACTIVE``: the fused kernel, or ``evaluate`` (equal bit for bit)."""
+        if kernel.ACTIVE == "numba":
+            return kernel.fitness(self, self._checked(self.train, moves), test=False)
         return _fitness(self.evaluate(moves))
 
     def test_fitness(self, moves: FloatArray) -> FloatArray:
         """Eq. (1) on the test tasks: moves (..., N, 3) -> (...)."""
+        if kernel.ACTIVE == "numba":
+            return kernel.fitness(self, self._checked(self.test, moves), test=True)
         return _fitness(self.evaluate(moves, test=True))
+
+    def __getstate__(self) -> dict[str, object]:
+        return {k: v for k, v in self.__dict__.items() if k != kernel.CACHE}
 
     # --- what the Image Jacobian and the reports use ------------------------------------------
     @property
@@ -242,13 +250,18 @@ class VisualServoing:
     def evaluate(self, moves: FloatArray, test: bool = False) -> Outcome:
         """Per-task image error and badness of moves (..., N, 3) (module docstring)."""
         s = self.test if test else self.train
-        moves = np.asarray(moves, dtype=np.float64)
-        if moves.shape[-2:] != (s.n_tasks, 3):
-            raise ValueError(f"moves must have shape (..., {s.n_tasks}, 3), got {moves.shape}")
+        moves = self._checked(s, moves)
         clipped = workspace(moves)
         if clipped is None:
             return self._outcome(s, moves, None, None)
         return self._outcome(s, *clipped)
+
+    @staticmethod
+    def _checked(s: TaskSet, moves: FloatArray) -> FloatArray:
+        moves = np.asarray(moves, dtype=np.float64)
+        if moves.shape[-2:] != (s.n_tasks, 3):
+            raise ValueError(f"moves must have shape (..., {s.n_tasks}, 3), got {moves.shape}")
+        return moves
 
     def _outcome(
         self,

@@ -1,0 +1,180 @@
+"""The task fitness as one fused loop (numba), bit for bit the numpy fast path's values.
+
+The numpy fast path (``VisualServoing._outcome``) makes about thirty passes over ``(lam, N)``
+arrays per call; ``fitness_rows`` makes one, task by task, and reduces each candidate's row at
+once. It computes what the numpy path computes, operation for operation and in the same order
+(Eq. (1) and the badness terms of the ``visual_servoing`` module docstring), so the values are
+equal bit for bit, not only to rounding:
+
+- every numpy branch over the whole batch (``workspace``'s "all moves inside", contact only if
+  some ``dz`` exceeds ``min_travel``, visibility only at the tasks whose bound lies outside the
+  sensor) is taken per task here; where numpy's branch adds an exact 0 (reach 0, a contact
+  factor of exactly 1, a marker inside the sensor) the kernel skips it, which changes no bit;
+- the mean over tasks repeats numpy's pairwise summation (``pairwise_sum``), which
+  ``np.add.reduce`` uses along a contiguous last axis, then divides by N as ``np.mean`` does;
+- ``fastmath=False``: LLVM neither reorders sums nor contracts ``a * b + c`` into an FMA.
+
+Switch and glue: ``eant2.tasks.kernel``. Compiled once per machine and array layout
+(``cache=True``: numba's cache in ``__pycache__`` beside this file, or ``NUMBA_CACHE_DIR``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from eant2.tasks.visual_servoing import (  # numba freezes them at compile time
+    CONTACT_SCALE,
+    MAX_BADNESS,
+    MAX_IMAGE_ERROR,
+    MAX_MOVE,
+    REACH_LIMIT,
+    REACH_SCALE,
+)
+
+FloatArray = NDArray[np.float64]
+
+_CONTACT_FACTOR = 1.0 / CONTACT_SCALE  # numpy multiplies by it (``badness *= 1.0 / ...``)
+PW_BLOCKSIZE = 128  # numpy's pairwise-summation block (numpy/_core/src/umath/loops_utils.h.src)
+
+#: rows of the per-task table ``table (7, N)`` (``kernel.table``)
+DEPTH, CX, CY, TCX, TCY, TEACH_SCALE, TRAVEL = range(7)
+
+
+@njit(cache=True, fastmath=False)
+def _block_sum(a: FloatArray, lo: int, n: int) -> float:
+    """``sum(a[lo:lo + n])``, ``n <= PW_BLOCKSIZE``, as numpy's ``pairwise_sum`` leaf sums it."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = lo + 8
+    stop = lo + n - n % 8
+    while i < stop:
+        r0 += a[i]
+        r1 += a[i + 1]
+        r2 += a[i + 2]
+        r3 += a[i + 3]
+        r4 += a[i + 4]
+        r5 += a[i + 5]
+        r6 += a[i + 6]
+        r7 += a[i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < lo + n:
+        res += a[i]
+        i += 1
+    return res
+
+
+@njit(cache=True, fastmath=False)
+def pairwise_sum(a: FloatArray) -> float:
+    """``sum(a)`` of a 1-d array in numpy's pairwise order (``np.add.reduce`` of a contiguous
+    row): blocks of at most ``PW_BLOCKSIZE`` summed by ``_block_sum``, longer spans halved at a
+    multiple of 8 and their two sums added. Recursion unrolled into an explicit stack: numba's
+    cache cannot reload a recursive function (it segfaults)."""
+    n = a.shape[0]
+    if n <= PW_BLOCKSIZE:
+        return _block_sum(a, 0, n)
+    spans = np.empty((64, 3), dtype=np.int64)  # (lo, n, 0: to split | 1: add its two sums)
+    sums = np.empty(64)
+    spans[0, 0], spans[0, 1], spans[0, 2] = 0, n, 0
+    top, depth = 1, 0
+    while top:
+        top -= 1
+        lo, m, stage = spans[top, 0], spans[top, 1], spans[top, 2]
+        if stage == 1:
+            depth -= 1
+            sums[depth - 1] += sums[depth]
+        elif m <= PW_BLOCKSIZE:
+            sums[depth] = _block_sum(a, lo, m)
+            depth += 1
+        else:
+            half = m // 2
+            half -= half % 8
+            # popped in reverse: the left half, the right half, then their sum
+            spans[top, 0], spans[top, 1], spans[top, 2] = lo, m, 1
+            spans[top + 1, 0], spans[top + 1, 1], spans[top + 1, 2] = lo + half, m - half, 0
+            spans[top + 2, 0], spans[top + 2, 1], spans[top + 2, 2] = lo, half, 0
+            top += 3
+    return sums[0]
+
+
+@njit(cache=True, fastmath=False)
+def _visibility(
+    badness: float, centre: float, scale: float, levels: FloatArray, extent: float, half: float
+) -> float:
+    """``badness`` plus the visibility badness of one image axis, term by term in numpy's order:
+    ``factor_l max(|centre + scale level_l| - half, 0)^2`` over ``levels (2, L)`` (the distinct
+    offsets, then ``count / (4 VISIBILITY_SCALE^2)``). A task whose bound
+    ``scale extent + |centre|`` is inside the sensor is skipped, as numpy skips it."""
+    if scale * extent + abs(centre) > half:
+        for k in range(levels.shape[1]):
+            over = abs(scale * levels[0, k] + centre) - half
+            if over > 0.0:  # numpy adds max(over, 0)^2 factor: an exact 0 here
+                badness += over * over * levels[1, k]
+    return badness
+
+
+@njit(cache=True, fastmath=False)
+def fitness_rows(
+    moves: FloatArray,
+    table: FloatArray,
+    focal: float,
+    spread: float,
+    u_levels: FloatArray,
+    u_extent: float,
+    u_half: float,
+    v_levels: FloatArray,
+    v_extent: float,
+    v_half: float,
+    out: FloatArray,
+) -> None:
+    """Eq. (1) of moves ``(B, N, 3)`` (any strides) into ``out (B,)``; ``table (7, N)``."""
+    n = moves.shape[1]
+    total = np.empty(n)
+    for b in range(moves.shape[0]):
+        for i in range(n):
+            dx, dy, dz = moves[b, i, 0], moves[b, i, 1], moves[b, i, 2]
+            badness = 0.0
+            reach = 0.0
+            inside = -MAX_MOVE <= dx <= MAX_MOVE and -MAX_MOVE <= dy <= MAX_MOVE
+            if not (inside and -MAX_MOVE <= dz <= MAX_MOVE):  # also if NaN
+                if not (np.isfinite(dx) and np.isfinite(dy) and np.isfinite(dz)):
+                    total[i] = MAX_IMAGE_ERROR + MAX_BADNESS
+                    continue
+                cx_ = min(max(dx, -REACH_LIMIT), REACH_LIMIT)
+                cy_ = min(max(dy, -REACH_LIMIT), REACH_LIMIT)
+                cz_ = min(max(dz, -REACH_LIMIT), REACH_LIMIT)
+                dx = min(max(cx_, -MAX_MOVE), MAX_MOVE)
+                dy = min(max(cy_, -MAX_MOVE), MAX_MOVE)
+                dz = min(max(cz_, -MAX_MOVE), MAX_MOVE)
+                ex, ey, ez = abs(cx_) - abs(dx), abs(cy_) - abs(dy), abs(cz_) - abs(dz)
+                reach = (ex + ey + ez) / REACH_SCALE
+            travel = table[TRAVEL, i]
+            if dz > travel:  # contact: the move stops at depth ``travel``
+                badness = (dz - travel) * _CONTACT_FACTOR
+                t = travel / dz
+                dx = t * dx
+                dy = t * dy
+                dz = travel
+            scale = focal / (table[DEPTH, i] - dz)
+            cu = (table[CX, i] - dx) * scale
+            cv = (table[CY, i] - dy) * scale
+            eu = table[TCX, i] - cu
+            ev = table[TCY, i] - cv
+            es = table[TEACH_SCALE, i] - scale
+            error = (eu * eu + ev * ev) + es * es * spread
+            badness = _visibility(badness, cu, scale, u_levels, u_extent, u_half)
+            badness = _visibility(badness, cv, scale, v_levels, v_extent, v_half)
+            badness += reach
+            if badness > MAX_BADNESS:
+                badness = MAX_BADNESS
+            if error > MAX_IMAGE_ERROR:
+                error = MAX_IMAGE_ERROR
+            total[i] = error + badness
+        out[b] = -np.sqrt(pairwise_sum(total) / n)

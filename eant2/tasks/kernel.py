@@ -1,0 +1,93 @@
+"""Which evaluator ``VisualServoing.fitness`` uses, and the glue to the fused one.
+
+Two paths compute the task fitness, with equal values bit for bit (``eant2.tasks.fused``):
+
+- ``numpy``: ``VisualServoing.evaluate`` (the per-task outcome), then Eq. (1): the oracle,
+  always used by ``evaluate`` itself;
+- ``numba``: ``fused.fitness_rows``, one compiled loop over the tasks of each candidate, several
+  times faster (``python -m pipelines.bench --only kernel`` measures both side by side).
+
+``ACTIVE`` holds the name in use; it is read from the environment variable ``EANT2_TASK_KERNEL``
+(``numba`` or ``numpy``; unset: ``DEFAULT``) when this module is imported, so worker processes
+inherit it; tests and benchmarks may assign ``kernel.ACTIVE`` directly. numba itself is
+imported on the first fused call only.
+"""
+
+from __future__ import annotations
+
+import os
+from types import ModuleType
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from eant2.tasks.taskset import TaskSet
+    from eant2.tasks.visual_servoing import VisualServoing
+
+FloatArray = NDArray[np.float64]
+
+KERNELS = ("numba", "numpy")
+DEFAULT = "numba"
+ENV = "EANT2_TASK_KERNEL"
+CACHE = "_kernel"  # VisualServoing.__dict__ key of the packed per-task arguments (not pickled)
+
+
+def kernel_from_env() -> str:
+    """The kernel named by ``EANT2_TASK_KERNEL`` (unset or empty: ``DEFAULT``); else ValueError."""
+    name = os.environ.get(ENV, "").strip().lower() or DEFAULT
+    if name not in KERNELS:
+        raise ValueError(f"{ENV}={name!r} is not a task kernel; allowed: {', '.join(KERNELS)}")
+    return name
+
+
+ACTIVE = kernel_from_env()
+_fused: ModuleType | None = None
+
+
+def fused() -> ModuleType:
+    """``eant2.tasks.fused``, imported (with numba) on first use."""
+    global _fused
+    if _fused is None:
+        from eant2.tasks import fused as module
+
+        _fused = module
+    return _fused
+
+
+def arguments(task: VisualServoing, s: TaskSet) -> tuple[object, ...]:
+    """``fused.fitness_rows``'s per-task arguments for the task set ``s`` of ``task``."""
+    table = np.stack(
+        [s.depths, *s.centroid, *s.teach_centroid, s.teach_scale, s.travel]
+    )  # rows: fused.DEPTH, CX, CY, TCX, TCY, TEACH_SCALE, TRAVEL
+    from eant2.tasks.visual_servoing import VISIBILITY_SCALE
+
+    # each level's factor as _add_visibility computes it: count / (4.0 * VISIBILITY_SCALE**2)
+    u_levels = np.stack([task.u_levels, task.u_counts / (4.0 * VISIBILITY_SCALE**2)])
+    v_levels = np.stack([task.v_levels, task.v_counts / (4.0 * VISIBILITY_SCALE**2)])
+    return (
+        table,
+        task.focal_length,
+        task.spread,
+        u_levels,
+        task.u_extent,
+        float(task.sensor[0] / 2.0),
+        v_levels,
+        task.v_extent,
+        float(task.sensor[1] / 2.0),
+    )
+
+
+def fitness(task: VisualServoing, moves: FloatArray, test: bool) -> FloatArray:
+    """Eq. (1) of checked moves ``(..., N, 3)`` on ``task``'s training (or test) tasks: ``(...)``,
+    equal to ``-sqrt(mean(evaluate(moves, test)))`` bit for bit."""
+    cache: dict[bool, tuple[object, ...]] = task.__dict__.setdefault(CACHE, {})
+    args = cache.get(test)
+    if args is None:
+        args = cache[test] = arguments(task, task.test if test else task.train)
+    batch = moves.shape[:-2]
+    rows = moves.reshape(-1, *moves.shape[-2:])
+    out = np.empty(rows.shape[0])
+    fused().fitness_rows(rows, *args, out)
+    return out.reshape(batch) if batch else out[0]
