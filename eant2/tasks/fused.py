@@ -21,7 +21,7 @@ Switch and glue: ``eant2.tasks.kernel``. Compiled once per machine and array lay
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 from numpy.typing import NDArray
 
 from eant2.tasks.visual_servoing import (  # numba freezes them at compile time
@@ -120,7 +120,24 @@ def _visibility(
     return badness
 
 
-@njit(cache=True, fastmath=False)
+#: One compiled signature serves every layout of moves (C, F, strided, read-only) and of the
+#: tables: numba would otherwise compile (seconds) once per layout it meets.
+_SIGNATURE = types.void(
+    types.Array(types.float64, 3, "A", readonly=True),  # moves
+    types.Array(types.float64, 2, "A", readonly=True),  # table
+    types.float64,
+    types.float64,
+    types.Array(types.float64, 2, "A", readonly=True),  # u_levels
+    types.float64,
+    types.float64,
+    types.Array(types.float64, 2, "A", readonly=True),  # v_levels
+    types.float64,
+    types.float64,
+    types.Array(types.float64, 1, "C"),  # out
+)
+
+
+@njit(_SIGNATURE, cache=True, fastmath=False)
 def fitness_rows(
     moves: FloatArray,
     table: FloatArray,

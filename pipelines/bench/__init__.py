@@ -4,4 +4,13 @@ A section is a module ``pipelines.bench.<name>`` with ``run(quick: bool) -> dict
 JSON-serialisable figures. Ratios are measured side by side in one process and one run.
 """
 
-SECTIONS: tuple[str, ...] = ("task", "network", "eant2", "neat", "tracking", "report", "floor")
+SECTIONS: tuple[str, ...] = (
+    "task",
+    "network",
+    "kernel",
+    "eant2",
+    "neat",
+    "tracking",
+    "report",
+    "floor",
+)
