@@ -1,10 +1,12 @@
-"""The task fitness as one fused loop (numba), bit for bit the numpy fast path's values.
+"""The task fitness as fused loops (numba), bit for bit the numpy fast path's values.
 
 The numpy fast path (``VisualServoing._outcome``) makes about thirty passes over ``(lam, N)``
-arrays per call; ``fitness_rows`` makes one, task by task, and reduces each candidate's row at
-once. It computes what the numpy path computes, operation for operation and in the same order
-(Eq. (1) and the badness terms of the ``visual_servoing`` module docstring), so the values are
-equal bit for bit, not only to rounding:
+arrays per call. ``fitness_rows`` makes two per candidate and reduces its row at once:
+``_quiet``, a branch-free loop that LLVM vectorises, scores the tasks where no badness term is
+active (the usual case near a good controller) and flags the others; ``_task`` then scores each
+flagged task with every branch. Both compute what the numpy path computes, operation for
+operation and in the same order (Eq. (1) and the badness terms of the ``visual_servoing``
+module docstring), so the values are equal bit for bit, not only to rounding:
 
 - every numpy branch over the whole batch (``workspace``'s "all moves inside", contact only if
   some ``dz`` exceeds ``min_travel``, visibility only at the tasks whose bound lies outside the
@@ -14,7 +16,7 @@ equal bit for bit, not only to rounding:
   ``np.add.reduce`` uses along a contiguous last axis, then divides by N as ``np.mean`` does;
 - ``fastmath=False``: LLVM neither reorders sums nor contracts ``a * b + c`` into an FMA.
 
-Switch and glue: ``eant2.tasks.kernel``. Compiled once per machine and array layout
+Switch and glue: ``eant2.tasks.kernel``. Compiled once per machine, one signature, on import
 (``cache=True``: numba's cache in ``__pycache__`` beside this file, or ``NUMBA_CACHE_DIR``).
 """
 
@@ -120,17 +122,123 @@ def _visibility(
     return badness
 
 
-#: One compiled signature serves every layout of moves (C, F, strided, read-only) and of the
-#: tables: numba would otherwise compile (seconds) once per layout it meets.
+@njit(cache=True, fastmath=False)
+def _task(
+    dx: float,
+    dy: float,
+    dz: float,
+    i: int,
+    table: FloatArray,
+    focal: float,
+    spread: float,
+    u_levels: FloatArray,
+    u_extent: float,
+    u_half: float,
+    v_levels: FloatArray,
+    v_extent: float,
+    v_half: float,
+) -> float:
+    """Image error plus badness of task ``i`` for the move ``(dx, dy, dz)``: every branch."""
+    badness = 0.0
+    reach = 0.0
+    inside = -MAX_MOVE <= dx <= MAX_MOVE and -MAX_MOVE <= dy <= MAX_MOVE
+    if not (inside and -MAX_MOVE <= dz <= MAX_MOVE):  # also if NaN
+        if not (np.isfinite(dx) and np.isfinite(dy) and np.isfinite(dz)):
+            return MAX_IMAGE_ERROR + MAX_BADNESS
+        commanded_x = min(max(dx, -REACH_LIMIT), REACH_LIMIT)
+        commanded_y = min(max(dy, -REACH_LIMIT), REACH_LIMIT)
+        commanded_z = min(max(dz, -REACH_LIMIT), REACH_LIMIT)
+        dx = min(max(commanded_x, -MAX_MOVE), MAX_MOVE)
+        dy = min(max(commanded_y, -MAX_MOVE), MAX_MOVE)
+        dz = min(max(commanded_z, -MAX_MOVE), MAX_MOVE)
+        ex = abs(commanded_x) - abs(dx)
+        ey = abs(commanded_y) - abs(dy)
+        ez = abs(commanded_z) - abs(dz)
+        reach = (ex + ey + ez) / REACH_SCALE
+    travel = table[TRAVEL, i]
+    if dz > travel:  # contact: the move stops at depth ``travel``
+        badness = (dz - travel) * _CONTACT_FACTOR
+        t = travel / dz
+        dx = t * dx
+        dy = t * dy
+        dz = travel
+    scale = focal / (table[DEPTH, i] - dz)
+    cu = (table[CX, i] - dx) * scale
+    cv = (table[CY, i] - dy) * scale
+    eu = table[TCX, i] - cu
+    ev = table[TCY, i] - cv
+    es = table[TEACH_SCALE, i] - scale
+    error = (eu * eu + ev * ev) + es * es * spread
+    badness = _visibility(badness, cu, scale, u_levels, u_extent, u_half)
+    badness = _visibility(badness, cv, scale, v_levels, v_extent, v_half)
+    badness += reach
+    if badness > MAX_BADNESS:
+        badness = MAX_BADNESS
+    if error > MAX_IMAGE_ERROR:
+        error = MAX_IMAGE_ERROR
+    return error + badness
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _quiet(
+    mx: FloatArray,
+    my: FloatArray,
+    mz: FloatArray,
+    table: FloatArray,
+    focal: float,
+    spread: float,
+    u_extent: float,
+    u_half: float,
+    v_extent: float,
+    v_half: float,
+    total: FloatArray,
+    loud: NDArray[np.uint8],
+) -> int:
+    """``total[i]``: ``_task``'s value where no badness term is active (inside the workspace,
+    no contact, every marker's bound inside the sensor), where it is the capped image error;
+    ``loud[i] = 1`` elsewhere (also if NaN), and their count. No branch, so LLVM vectorises it
+    (``error_model="numpy"``: a division by 0, only ever at a loud task, gives inf, no check)."""
+    depth, cx, cy = table[DEPTH], table[CX], table[CY]
+    tcx, tcy, teach_scale, travel = table[TCX], table[TCY], table[TEACH_SCALE], table[TRAVEL]
+    count = 0
+    for i in range(mx.shape[0]):
+        dx, dy, dz = mx[i], my[i], mz[i]
+        scale = focal / (depth[i] - dz)
+        cu = (cx[i] - dx) * scale
+        cv = (cy[i] - dy) * scale
+        eu = tcx[i] - cu
+        ev = tcy[i] - cv
+        es = teach_scale[i] - scale
+        error = (eu * eu + ev * ev) + es * es * spread
+        quiet = (
+            (abs(dx) <= MAX_MOVE)
+            & (abs(dy) <= MAX_MOVE)
+            & (abs(dz) <= MAX_MOVE)
+            & (dz <= travel[i])
+            & (scale * u_extent + abs(cu) <= u_half)
+            & (scale * v_extent + abs(cv) <= v_half)
+        )
+        total[i] = error if error < MAX_IMAGE_ERROR else MAX_IMAGE_ERROR  # + a badness of 0.0
+        loud[i] = 0 if quiet else 1
+        count += 0 if quiet else 1
+    return count
+
+
+#: One compiled signature: ``components`` C-contiguous, ``(3, B, N)`` if ``major`` (as
+#: ``Network.forward`` returns moves) else ``(B, 3, N)`` (as ``baselines.neat`` does); any
+#: other layout is copied to the first by ``kernel.fitness``. numba would otherwise compile
+#: (seconds) once per layout it meets.
+_C2 = types.Array(types.float64, 2, "C", readonly=True)
 _SIGNATURE = types.void(
-    types.Array(types.float64, 3, "A", readonly=True),  # moves
-    types.Array(types.float64, 2, "A", readonly=True),  # table
+    types.Array(types.float64, 3, "C", readonly=True),  # components
+    types.boolean,  # major
+    _C2,  # table
     types.float64,
     types.float64,
-    types.Array(types.float64, 2, "A", readonly=True),  # u_levels
+    _C2,  # u_levels
     types.float64,
     types.float64,
-    types.Array(types.float64, 2, "A", readonly=True),  # v_levels
+    _C2,  # v_levels
     types.float64,
     types.float64,
     types.Array(types.float64, 1, "C"),  # out
@@ -139,7 +247,8 @@ _SIGNATURE = types.void(
 
 @njit(_SIGNATURE, cache=True, fastmath=False)
 def fitness_rows(
-    moves: FloatArray,
+    components: FloatArray,
+    major: bool,
     table: FloatArray,
     focal: float,
     spread: float,
@@ -151,47 +260,33 @@ def fitness_rows(
     v_half: float,
     out: FloatArray,
 ) -> None:
-    """Eq. (1) of moves ``(B, N, 3)`` (any strides) into ``out (B,)``; ``table (7, N)``."""
-    n = moves.shape[1]
+    """Eq. (1) of B candidates into ``out (B,)`` (``components``: see ``_SIGNATURE``); per
+    candidate ``_quiet`` over all tasks, ``_task`` at the loud ones, then the pairwise mean."""
+    n = components.shape[2]
     total = np.empty(n)
-    for b in range(moves.shape[0]):
-        for i in range(n):
-            dx, dy, dz = moves[b, i, 0], moves[b, i, 1], moves[b, i, 2]
-            badness = 0.0
-            reach = 0.0
-            inside = -MAX_MOVE <= dx <= MAX_MOVE and -MAX_MOVE <= dy <= MAX_MOVE
-            if not (inside and -MAX_MOVE <= dz <= MAX_MOVE):  # also if NaN
-                if not (np.isfinite(dx) and np.isfinite(dy) and np.isfinite(dz)):
-                    total[i] = MAX_IMAGE_ERROR + MAX_BADNESS
-                    continue
-                cx_ = min(max(dx, -REACH_LIMIT), REACH_LIMIT)
-                cy_ = min(max(dy, -REACH_LIMIT), REACH_LIMIT)
-                cz_ = min(max(dz, -REACH_LIMIT), REACH_LIMIT)
-                dx = min(max(cx_, -MAX_MOVE), MAX_MOVE)
-                dy = min(max(cy_, -MAX_MOVE), MAX_MOVE)
-                dz = min(max(cz_, -MAX_MOVE), MAX_MOVE)
-                ex, ey, ez = abs(cx_) - abs(dx), abs(cy_) - abs(dy), abs(cz_) - abs(dz)
-                reach = (ex + ey + ez) / REACH_SCALE
-            travel = table[TRAVEL, i]
-            if dz > travel:  # contact: the move stops at depth ``travel``
-                badness = (dz - travel) * _CONTACT_FACTOR
-                t = travel / dz
-                dx = t * dx
-                dy = t * dy
-                dz = travel
-            scale = focal / (table[DEPTH, i] - dz)
-            cu = (table[CX, i] - dx) * scale
-            cv = (table[CY, i] - dy) * scale
-            eu = table[TCX, i] - cu
-            ev = table[TCY, i] - cv
-            es = table[TEACH_SCALE, i] - scale
-            error = (eu * eu + ev * ev) + es * es * spread
-            badness = _visibility(badness, cu, scale, u_levels, u_extent, u_half)
-            badness = _visibility(badness, cv, scale, v_levels, v_extent, v_half)
-            badness += reach
-            if badness > MAX_BADNESS:
-                badness = MAX_BADNESS
-            if error > MAX_IMAGE_ERROR:
-                error = MAX_IMAGE_ERROR
-            total[i] = error + badness
+    loud = np.empty(n, dtype=np.uint8)
+    for b in range(out.shape[0]):
+        if major:
+            mx, my, mz = components[0, b], components[1, b], components[2, b]
+        else:
+            mx, my, mz = components[b, 0], components[b, 1], components[b, 2]
+        args = (u_extent, u_half, v_extent, v_half)
+        if _quiet(mx, my, mz, table, focal, spread, *args, total, loud):
+            for i in range(n):
+                if loud[i]:
+                    total[i] = _task(
+                        mx[i],
+                        my[i],
+                        mz[i],
+                        i,
+                        table,
+                        focal,
+                        spread,
+                        u_levels,
+                        u_extent,
+                        u_half,
+                        v_levels,
+                        v_extent,
+                        v_half,
+                    )
         out[b] = -np.sqrt(pairwise_sum(total) / n)

@@ -87,7 +87,11 @@ def fitness(task: VisualServoing, moves: FloatArray, test: bool) -> FloatArray:
     if args is None:
         args = cache[test] = arguments(task, task.test if test else task.train)
     batch = moves.shape[:-2]
-    rows = moves.reshape(-1, *moves.shape[-2:])
+    rows = moves.reshape(-1, *moves.shape[-2:])  # (B, N, 3), a view unless strides forbid
     out = np.empty(rows.shape[0])
-    fused().fitness_rows(rows, *args, out)
+    by_candidate = rows.transpose(0, 2, 1)  # (B, 3, N)
+    if by_candidate.flags.c_contiguous:  # as baselines.neat.evaluate returns moves
+        fused().fitness_rows(by_candidate, False, *args, out)
+    else:  # output-major, as Network.forward returns them, or copied so
+        fused().fitness_rows(np.ascontiguousarray(rows.transpose(2, 0, 1)), True, *args, out)
     return out.reshape(batch) if batch else out[0]
