@@ -195,3 +195,14 @@ def test_the_packed_arguments_are_not_pickled(task: VisualServoing) -> None:
     assert len(pickle.dumps(fresh)) == empty
     copy = pickle.loads(pickle.dumps(fresh))
     np.testing.assert_array_equal(kernel.fitness(copy, moves, False), expected)
+
+
+def test_a_missing_numba_is_one_clear_line(monkeypatch: pytest.MonkeyPatch) -> None:
+    import eant2.tasks
+
+    monkeypatch.setitem(sys.modules, "numba", None)  # import numba -> ModuleNotFoundError
+    monkeypatch.delitem(sys.modules, "eant2.tasks.fused")
+    monkeypatch.delattr(eant2.tasks, "fused")
+    monkeypatch.setattr(kernel, "_fused", None)
+    with pytest.raises(RuntimeError, match=r"needs numba \(pip install numba\), or set EANT2_"):
+        kernel.fused()

@@ -10,7 +10,11 @@ Two paths compute the task fitness, with equal values bit for bit (``eant2.tasks
 ``ACTIVE`` holds the name in use; it is read from the environment variable ``EANT2_TASK_KERNEL``
 (``numba`` or ``numpy``; unset: ``DEFAULT``) when this module is imported, so worker processes
 inherit it; tests and benchmarks may assign ``kernel.ACTIVE`` directly. numba itself is
-imported on the first fused call only.
+imported on the first fused call only (a fresh process pays about 0.6 s to load the cached
+kernel, once; the first compile on a machine takes a few seconds).
+
+``DEFAULT`` is ``numba`` because it is a real win, measured side by side: about 6x less time per
+fitness evaluation at batches of 17 and 150 (the rule: at least ``pipelines.bench.kernel.WIN``).
 """
 
 from __future__ import annotations
@@ -50,8 +54,14 @@ def fused() -> ModuleType:
     """``eant2.tasks.fused``, imported (with numba) on first use."""
     global _fused
     if _fused is None:
-        from eant2.tasks import fused as module
-
+        try:
+            from eant2.tasks import fused as module
+        except ModuleNotFoundError as error:  # numba is a dependency, but an env may lack it
+            if error.name not in ("numba", "llvmlite"):
+                raise
+            raise RuntimeError(
+                f"the fused task kernel needs {error.name} (pip install numba), or set {ENV}=numpy"
+            ) from None
         _fused = module
     return _fused
 
