@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 
 from pipelines.report import compare
 from pipelines.report.curves import PAGE
-from pipelines.report.pages import count, duration, mean_sd, number
+from pipelines.report.pages import count, draw_table, duration, mean_sd, number
 from pipelines.report.summary import label, order
 
 TITLES: tuple[str, str, str] = (
@@ -55,29 +55,17 @@ def _table(
     fontsize: float = 8.5,
     widths: Sequence[float] | None = None,
 ) -> None:
-    ax.set_axis_off()
-    ax.set_title(title, loc="left", fontweight="bold", fontsize=10.5)
-    if not rows:
-        ax.text(0, 0.5, "none in this selection", transform=ax.transAxes)
-        return
-    table = ax.table(
-        cellText=rows,
-        colLabels=list(header),
-        loc="upper left",
-        cellLoc="left",
-        colWidths=list(widths) if widths is not None else None,
+    draw_table(
+        ax,
+        title,
+        header,
+        rows,
+        empty="none in this selection",
+        title_size=10.5,
+        fontsize=fontsize,
+        row_scale=1.3,
+        widths=widths,
     )
-    table.auto_set_font_size(False)
-    table.set_fontsize(fontsize)
-    if widths is None:
-        table.auto_set_column_width(list(range(len(header))))
-    lines = max(cell.count("\n") + 1 for row in rows for cell in row)
-    table.scale(1.0, 1.3 * lines)
-    for (row, _), cell in table.get_celld().items():
-        cell.set_edgecolor("0.8")
-        if row == 0:
-            cell.set_facecolor("#e8e8f0")
-            cell.set_text_props(fontweight="bold")
 
 
 def _value(value: float, metric: str) -> str:

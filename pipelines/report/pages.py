@@ -82,17 +82,40 @@ def duration(seconds: float) -> str:
 
 
 def _table(ax: Axes, title: str, header: Sequence[str], rows: list[list[str]]) -> None:
+    draw_table(ax, title, header, rows, empty="none", title_size=11, fontsize=9.5, row_scale=1.45)
+
+
+def draw_table(
+    ax: Axes,
+    title: str,
+    header: Sequence[str],
+    rows: list[list[str]],
+    *,
+    empty: str,
+    title_size: float,
+    fontsize: float,
+    row_scale: float,
+    widths: Sequence[float] | None = None,
+) -> None:
+    """A titled table filling ``ax`` (header row shaded); ``empty`` written when no rows."""
     ax.set_axis_off()
-    ax.set_title(title, loc="left", fontweight="bold", fontsize=11)
+    ax.set_title(title, loc="left", fontweight="bold", fontsize=title_size)
     if not rows:
-        ax.text(0, 0.5, "none", transform=ax.transAxes)
+        ax.text(0, 0.5, empty, transform=ax.transAxes)
         return
-    table = ax.table(cellText=rows, colLabels=list(header), loc="upper left", cellLoc="left")
+    table = ax.table(
+        cellText=rows,
+        colLabels=list(header),
+        loc="upper left",
+        cellLoc="left",
+        colWidths=list(widths) if widths is not None else None,
+    )
     table.auto_set_font_size(False)
-    table.set_fontsize(9.5)
-    table.auto_set_column_width(list(range(len(header))))
+    table.set_fontsize(fontsize)
+    if widths is None:
+        table.auto_set_column_width(list(range(len(header))))
     lines = max(cell.count("\n") + 1 for row in rows for cell in row)
-    table.scale(1.0, 1.45 * lines)
+    table.scale(1.0, row_scale * lines)
     for (row, _), cell in table.get_celld().items():
         cell.set_edgecolor("0.8")
         if row == 0:
