@@ -1,7 +1,7 @@
 """Score a controller on the visual-servoing benchmark, in one step or in a closed loop.
 
 ``python -m eant2.evaluate CONTROLLER [--steps K] [--damping A] [--dataset NAME] [--data FILE]
-[--json]``. CONTROLLER is a controller JSON file, told apart by its keys (``FORMATS``): an
+[--json]``. CONTROLLER is a controller JSON file, told apart by its keys (``formats()``): an
 EANT2 genome in DESIGN.md's form (what an EANT2 run logs as ``best/genome.json``) or a NEAT
 genome (``best/neat_genome.json``); or ``jacobian`` (the undamped Image Jacobian with the exact
 current depth, recomputed at every step) or ``no_move``. Download a run's file from MLflow with
@@ -17,9 +17,10 @@ within 0.01 mm RMS image error and the share that failed (lost a marker, touched
 ``eant2.tasks.testsets`` (v2-unseen, v2-noise-0.005, v2-noise-0.02; a noise set scores its
 test set only); ``--data`` reads a copy of that set's file from elsewhere.
 
-Loaders live where their format is defined: eant2 knows the NEAT format only by the module path
-string in ``FORMATS``, imported when such a file is read (``eant2`` imports nothing from
-``baselines``; DESIGN.md, "Layout"). A file that is missing, not JSON or not a valid controller,
+Loaders live where their format is defined: EANT2's here; other packages declare theirs as entry
+points of the group ``eant2.controller_formats`` (each a ``Format``; this project's pyproject
+declares NEAT's), loaded when a file is read, so this library names no other package
+(DESIGN.md, "Layout"). A file that is missing, not JSON or not a valid controller,
 and a data file that fails its checksum, end with one line on stderr (``error: ...``), status 2.
 """
 
@@ -28,6 +29,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib
+import importlib.metadata
 import json
 import sys
 from collections.abc import Callable, Mapping
@@ -62,11 +64,27 @@ class Format:
     loader: str
 
 
-#: The controller JSON formats, tried in order.
-FORMATS: tuple[Format, ...] = (
-    Format("EANT2 genome", ("genes",), "eant2.evaluate:load_genome"),
-    Format("NEAT genome", ("nodes", "connections"), "baselines.neat.load:load_controller"),
-)
+#: EANT2's own controller JSON format.
+EANT2_FORMAT = Format("EANT2 genome", ("genes",), "eant2.evaluate:load_genome")
+#: The entry-point group through which installed packages declare their formats.
+ENTRY_POINTS = "eant2.controller_formats"
+
+
+def formats() -> tuple[Format, ...]:
+    """EANT2's format, then every format installed packages declare (``ENTRY_POINTS``, by
+    name), tried in this order; a declared object that is not a ``Format`` -> ValueError."""
+    declared = []
+    for point in sorted(importlib.metadata.entry_points(group=ENTRY_POINTS), key=lambda p: p.name):
+        try:
+            value = point.load()
+        except (ImportError, AttributeError) as error:
+            raise ValueError(f"controller format {point.name} ({point.value}): {error}") from None
+        if not isinstance(value, Format):
+            raise ValueError(f"controller format {point.name} ({point.value}) is not a Format")
+        declared.append(value)
+    return (EANT2_FORMAT, *declared)
+
+
 #: Controllers named on the command line instead of a file.
 NAMED: dict[str, closedloop.Policy] = {
     "jacobian": closedloop.jacobian,
@@ -103,15 +121,16 @@ def _loader(format: Format) -> Callable[[Mapping[str, Any]], LoadedController]:
 
 
 def load_controller(path: Path) -> LoadedController:
-    """The controller of a JSON file of one of ``FORMATS``; ValueError (one line) otherwise."""
+    """The controller of a JSON file of one of ``formats()``; ValueError (one line) otherwise."""
     data = read_json(path)
-    for format in FORMATS:
+    known_formats = formats()
+    for format in known_formats:
         if isinstance(data, Mapping) and all(key in data for key in format.keys):
             try:
                 return _loader(format)(data)
             except ValueError as error:
                 raise ValueError(f"genome file {str(path)!r}: {error}") from None
-    known = "; ".join(f"{f.kind} (keys {', '.join(f.keys)})" for f in FORMATS)
+    known = "; ".join(f"{f.kind} (keys {', '.join(f.keys)})" for f in known_formats)
     raise ValueError(f"genome file {str(path)!r} is no controller JSON; known: {known}")
 
 

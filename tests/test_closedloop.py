@@ -273,7 +273,8 @@ def test_bad_controllers_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixt
 
 
 def test_eant2_imports_no_baselines_or_pipelines() -> None:
-    """The NEAT loader is found by the module path string in ``evaluate.FORMATS`` only."""
+    """The NEAT loader is found through the entry point that pyproject declares, and no file
+    of eant2 names the other packages at all (not even as a string)."""
     import ast
 
     root = Path(evaluate.__file__).parent
@@ -288,4 +289,7 @@ def test_eant2_imports_no_baselines_or_pipelines() -> None:
             )
             for name in names:
                 assert name.split(".")[0] not in {"baselines", "pipelines"}, (source, name)
-    assert any(f.loader.startswith("baselines.neat.load:") for f in evaluate.FORMATS)
+        assert "baselines" not in source.read_text(), source
+    from baselines.neat.load import FORMAT
+
+    assert evaluate.formats() == (evaluate.EANT2_FORMAT, FORMAT)

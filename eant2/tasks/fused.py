@@ -225,7 +225,7 @@ def _quiet(
 
 
 #: One compiled signature: ``components`` C-contiguous, ``(3, B, N)`` if ``major`` (as
-#: ``Network.forward`` returns moves) else ``(B, 3, N)`` (as ``baselines.neat`` does); any
+#: ``Network.forward`` returns moves) else ``(B, 3, N)`` (as the NEAT evaluator does); any
 #: other layout is copied to the first by ``kernel.fitness``. numba would otherwise compile
 #: (seconds) once per layout it meets.
 _C2 = types.Array(types.float64, 2, "C", readonly=True)

@@ -100,7 +100,7 @@ def fitness(task: VisualServoing, moves: FloatArray, test: bool) -> FloatArray:
     rows = moves.reshape(-1, *moves.shape[-2:])  # (B, N, 3), a view unless strides forbid
     out = np.empty(rows.shape[0])
     by_candidate = rows.transpose(0, 2, 1)  # (B, 3, N)
-    if by_candidate.flags.c_contiguous:  # as baselines.neat.evaluate returns moves
+    if by_candidate.flags.c_contiguous:  # as the NEAT evaluator returns moves
         fused().fitness_rows(by_candidate, False, *args, out)
     else:  # output-major, as Network.forward returns them, or copied so
         fused().fitness_rows(np.ascontiguousarray(rows.transpose(2, 0, 1)), True, *args, out)
