@@ -33,9 +33,10 @@ import pandas as pd
 
 from pipelines.report.history import HISTORY_METRICS
 
-ALGORITHM_ORDER: tuple[str, ...] = ("eant2", "neat", "jacobian", "no_move")
+ALGORITHM_ORDER: tuple[str, ...] = ("eant2", "fixed_cmaes", "neat", "jacobian", "no_move")
 LABELS: dict[str, str] = {
     "eant2": "EANT2",
+    "fixed_cmaes": "fixed topology + CMA-ES",
     "neat": "NEAT",
     "jacobian": "Image Jacobian",
     "no_move": "no movement",
@@ -46,6 +47,8 @@ GENERATION_COUNTING: dict[str, str] = {
     "generation k = the k-th exploration generation",
     "neat": "NEAT: generation k = k neat-python generations (evaluate, then breed); "
     "generation 1 = the best of the random first population",
+    "fixed_cmaes": "fixed topology: generation k = k IPOP-CMA-ES restarts (population doubled "
+    "each restart) on the one-hidden-layer network",
 }
 #: The reference lines of Fig. 3, bottom to top.
 REFERENCE_ALGORITHMS: tuple[str, ...] = ("no_move", "jacobian")
@@ -115,7 +118,7 @@ def label(algorithm: str) -> str:
 
 
 def order(algorithms: Iterable[str]) -> list[str]:
-    """The paper's order (EANT2, NEAT, Image Jacobian, no movement), then the rest by name;
+    """EANT2 and its ablation, NEAT, Image Jacobian, no movement, then the rest by name;
     the variants of a method together, by name."""
     rank = {name: i for i, name in enumerate(ALGORITHM_ORDER)}
     return sorted(
