@@ -46,14 +46,25 @@ reproduce: $(STAMP)
 	$(BIN)/python -m pipelines.report tracking.experiment_name=$(EXPERIMENT) select.parent_run_id=latest
 	@echo "reproduce: report in reports/$(EXPERIMENT).pdf; runs in mlflow.db (make ui)"
 
-# The paper sweep (conf/experiment/paper.yaml: 30 jobs) in a fixed directory with resume=true:
-# run again after an interruption and it continues every unfinished job where it stopped
-# (finished jobs stay as they are, jobs never started start now); then the report of that sweep.
+# The paper sweep (conf/experiment/paper.yaml: 30 jobs), then the fixed-topology ablation (5
+# jobs, its budget and size from the sweep's EANT2 runs: pipelines/budget.py), each in a fixed
+# directory with resume=true: run again after an interruption and it continues every unfinished
+# job where it stopped (finished jobs stay as they are, jobs never started start now); then the
+# report of experiment paper. pipelines.sweeptime adds each stretch's wall time and load to
+# $(PAPER_TIME) (end to end across interruptions: python -m pipelines.sweeptime --summary FILE).
 PAPER_SWEEP ?= multirun/paper
+PAPER_TIME ?= reports/paper-sweep-time.json
+ABLATION_SWEEP ?= multirun/paper_ablation
+ABLATION_TIME ?= reports/paper-ablation-time.json
+PAPER_JOBS = hydra/launcher=joblib hydra.launcher.n_jobs=2 resume=true
 paper: $(STAMP)
-	$(BIN)/python -m pipelines.run -m experiment=paper hydra/launcher=joblib hydra.launcher.n_jobs=2 \
-		hydra.sweep.dir=$(PAPER_SWEEP) resume=true
-	$(BIN)/python -m pipelines.report tracking.experiment_name=paper select.parent_run_id=latest
+	$(BIN)/python -m pipelines.sweeptime --log $(PAPER_TIME) -- \
+		$(BIN)/python -m pipelines.run -m experiment=paper $(PAPER_JOBS) hydra.sweep.dir=$(PAPER_SWEEP)
+	budget="$$($(BIN)/python -m pipelines.budget)" && \
+	$(BIN)/python -m pipelines.sweeptime --log $(ABLATION_TIME) -- \
+		$(BIN)/python -m pipelines.run -m experiment=paper run=fixed_cmaes 'seed=range(5)' $$budget \
+		$(PAPER_JOBS) hydra.sweep.dir=$(ABLATION_SWEEP)
+	$(BIN)/python -m pipelines.report tracking.experiment_name=paper select.dataset=v2
 	@echo "paper: report in reports/paper.pdf; runs in mlflow.db (make ui)"
 
 report: $(STAMP)

@@ -221,12 +221,15 @@ PAPER_RUNS = {
 
 
 def test_paper_sweep_runs_every_variant_five_times(registry: Registry) -> None:
-    """EANT2 x 2 variants, NEAT x 2 populations, the fixed-topology ablation, the Jacobian and no
-    movement, 5 seeds each; the
-    longest jobs first, so two workers stay busy to the end."""
-    assert check(["-m", "experiment=paper"], registry) == 5 * len(PAPER_RUNS)
+    """EANT2 x 2 variants, NEAT x 2 populations, the Jacobian and no movement, 5 seeds each, the
+    longest jobs first, so two workers stay busy to the end; the fixed-topology ablation is its
+    own sweep of the same experiment (its budget comes from the first: ``make paper``)."""
+    swept = [run for run in PAPER_RUNS if run != "fixed_cmaes"]
+    assert check(["-m", "experiment=paper"], registry) == 5 * len(swept)
     params = _compose(["experiment=paper"]).hydra.sweeper.params
-    assert params.run.split(",") == list(PAPER_RUNS) and params.seed == "range(5)"
+    assert params.run.split(",") == swept and params.seed == "range(5)"
+    ablation = ["-m", "experiment=paper", "run=fixed_cmaes", "seed=range(5)"]
+    assert check([*ablation, "algorithm.max_evaluations=100", "algorithm.hidden=5"], registry) == 5
     for run, (name, variant, generations, (key, value)) in PAPER_RUNS.items():
         cfg = _compose(["experiment=paper", f"run={run}"])
         assert (cfg.algorithm.name, cfg.variant, cfg.algorithm.generations) == (

@@ -419,6 +419,7 @@ def test_command_line(store: tuple[str, SyntheticExperiment], tmp_path: Path) ->
     assert sorted(Path(a.path).name for a in artifacts) == [
         "quick.compare.csv",
         "quick.csv",
+        "quick.history.csv.gz",
         "quick.json",
         "quick.pdf",
     ]

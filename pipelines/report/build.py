@@ -4,8 +4,9 @@ DESIGN.md, "Report"; issue 7. ``build_report`` reads the runs of one MLflow expe
 full histories (``pipelines.report.data``), computes the summary (``pipelines.report.summary``),
 draws the pages (``figures``, ``network``, ``pages``, ``comparepage``) and writes one multi-page
 PDF plus a CSV (one row per run), a JSON summary and ``<experiment>.compare.csv`` (the published
-numbers beside ours, ``pipelines.report.compare``) into ``output_dir``, named after the
-experiment. The four files are logged to the parent run(s) of the selected runs under ``report/``.
+numbers beside ours, ``pipelines.report.compare``) and ``<experiment>.history.csv.gz`` (every
+run's history, NEAT's thinned: ``pipelines.report.export``) into ``output_dir``, named after the
+experiment. The five files are logged to the parent run(s) of the selected runs under ``report/``.
 
 Pages: title; Fig. 3 (skipped if no method has more than one generation); fitness against
 compute; training vs test fitness; summary table; the three comparison pages (published
@@ -33,7 +34,7 @@ from mlflow.exceptions import MlflowException
 
 from eant2.genome import Genome
 from pipelines.config import CONF_DIR
-from pipelines.report import beyond, compare, comparepage, summary
+from pipelines.report import beyond, compare, comparepage, export, summary
 from pipelines.report.curves import Curves, PlotSettings, style
 from pipelines.report.data import (
     ExperimentData,
@@ -78,6 +79,7 @@ class Contents:
     references: tuple[summary.Reference, ...]
     pages: tuple[Page, ...]
     compare: compare.Tables  # the comparison pages' tables (pipelines.report.compare)
+    histories: pd.DataFrame  # every run's thinned history (pipelines.report.export)
 
 
 def assemble(client: MlflowClient, data: ExperimentData, plot: PlotSettings) -> Contents:
@@ -125,8 +127,9 @@ def assemble(client: MlflowClient, data: ExperimentData, plot: PlotSettings) -> 
         titles = [p.title for p in pages]
         cover = title_figure(meta, per_run, references, titles, notes, plot)
     pages.insert(0, Page("title", cover))
+    histories = export.history_table(per_run, data.history)
     return Contents(
-        meta, per_run, per_algorithm, comparison, tuple(references), tuple(pages), tables
+        meta, per_run, per_algorithm, comparison, tuple(references), tuple(pages), tables, histories
     )
 
 
@@ -160,6 +163,7 @@ class Outputs:
     csv: Path
     json: Path
     compare: Path  # the published numbers beside ours, one row per value and group
+    history: Path  # every run's history, thinned (pipelines.report.export)
 
 
 def output_paths(output_dir: Path, experiment_name: str) -> Outputs:
@@ -172,7 +176,7 @@ def output_paths(output_dir: Path, experiment_name: str) -> Outputs:
     if not os.access(output_dir, os.W_OK | os.X_OK):
         raise ReportError(f"output_dir={str(output_dir)!r}: not writable")
     stem = re.sub(r"[^A-Za-z0-9._-]+", "_", experiment_name).strip("._") or "experiment"
-    suffixes = ("pdf", "csv", "json", "compare.csv")
+    suffixes = ("pdf", "csv", "json", "compare.csv", "history.csv.gz")
     return Outputs(*(output_dir / f"{stem}.{suffix}" for suffix in suffixes))
 
 
@@ -199,6 +203,7 @@ def write(contents: Contents, outputs: Outputs) -> None:
         per_run = per_run[[c for c in per_run.columns if c not in params] + params]
         per_run.to_csv(outputs.csv, index=False)  # the summary first, then the run's config
         contents.compare.published.to_csv(outputs.compare, index=False)
+        contents.histories.to_csv(outputs.history, index=False)  # gzip, by the suffix
         outputs.json.write_text(json.dumps(summary_document(contents), indent=2) + "\n")
     except OSError as error:
         partial.unlink(missing_ok=True)
@@ -239,7 +244,7 @@ def summary_document(contents: Contents) -> dict[str, Any]:
 def publish(client: MlflowClient, contents: Contents, outputs: Outputs) -> list[str]:
     """Log the four files to every parent run of the selection, under ``report/``."""
     for parent in contents.meta.parent_run_ids:
-        for path in (outputs.pdf, outputs.csv, outputs.json, outputs.compare):
+        for path in (outputs.pdf, outputs.csv, outputs.json, outputs.compare, outputs.history):
             client.log_artifact(parent, str(path), artifact_path="report")
     return list(contents.meta.parent_run_ids)
 
@@ -257,7 +262,7 @@ def build_report(settings: Settings) -> tuple[Contents, Outputs]:
     print(f"report: {n} run{'s' * (n != 1)} ({runs}) of {settings.selection.experiment_name}")
     print(
         f"report: wrote {outputs.pdf} ({len(contents.pages)} pages), {outputs.csv}, "
-        f"{outputs.json}, {outputs.compare}"
+        f"{outputs.json}, {outputs.compare}, {outputs.history}"
     )
     if settings.log_to_mlflow:
         logged = publish(client, contents, outputs)
