@@ -19,9 +19,10 @@ Metrics (per step): ``best_fitness``, ``mean_fitness`` (population after selecti
 ``best_size`` (genes = weights), ``best_hidden`` (hidden neurons), ``test_fitness`` (of the
 best on the test start poses), ``evaluations`` (cumulative training-fitness evaluations from
 generation 0 on, each run's start vector included), ``cma_iterations`` (this generation, all
-runs), ``cma_stopped_std`` / ``cma_stopped_cap`` / ``cma_stopped_other`` (this generation's
-CMA-ES runs stopped by the std rule ``cma_std_tol``, by the iteration cap ``cma_max_iterations``,
-by one of pycma's own criteria), ``cma_condition_max`` (the largest covariance condition number
+runs), ``cma_mean_weights`` (their dimension, weighted by iterations), ``cma_stopped_std`` /
+``cma_stopped_cap`` / ``cma_stopped_other`` (this generation's CMA-ES runs stopped by the std
+rule ``cma_std_tol``, by the iteration cap ``cma_max_iterations``, by one of pycma's own
+criteria), ``cma_condition_max`` (the largest covariance condition number
 at the end of this generation's runs, ``eant2.cmaes.covariance_condition``),
 ``population_size`` and ``generation`` (k, from 0).
 
@@ -194,11 +195,16 @@ def population_metrics(state: EANT2State) -> Metrics:
 
 
 def cma_metrics(results: Sequence[CMAESResult]) -> Metrics:
-    """What one generation's CMA-ES runs did: iterations, why they stopped, worst conditioning."""
+    """What one generation's CMA-ES runs did: iterations, their mean dimension (weights per
+    run, weighted by its iterations: what pycma's cost per iteration depends on, for the speed
+    floor of ``pipelines.bench.floor``), why they stopped, worst conditioning."""
     reasons = [r.stop_reason for r in results]
     std, cap = reasons.count(STD_TOL), reasons.count(MAX_ITERATIONS)
+    iterations = sum(r.iterations for r in results)
+    weighted = sum(r.iterations * len(r.weights) for r in results)
     return {
-        "cma_iterations": float(sum(r.iterations for r in results)),
+        "cma_iterations": float(iterations),
+        "cma_mean_weights": weighted / iterations if iterations else math.nan,
         "cma_stopped_std": float(std),
         "cma_stopped_cap": float(cap),
         "cma_stopped_other": float(len(reasons) - std - cap),

@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import json
+import math
 import os
 import random
 import re
@@ -353,3 +354,7 @@ def test_cma_metrics_count_stop_reasons_and_take_the_worst_condition() -> None:
     m = cma_metrics(results)
     assert (m["cma_stopped_std"], m["cma_stopped_cap"], m["cma_stopped_other"]) == (1, 2, 1)
     assert m["cma_condition_max"] == 1e9 and m["cma_iterations"] == 12
+    small = CMAESResult(np.zeros(2), -1.0, 30, 10, "std_tol", 1.0)
+    large = CMAESResult(np.zeros(6), -1.0, 10, 10, "std_tol", 1.0)
+    assert cma_metrics([small, large])["cma_mean_weights"] == (30 * 2 + 10 * 6) / 40
+    assert math.isnan(cma_metrics([])["cma_mean_weights"])
