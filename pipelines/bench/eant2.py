@@ -8,6 +8,15 @@ Figures (``python -m pipelines.bench --only eant2``; BLAS limited to one thread 
   bookkeeping (ask/tell through ``eant2.cmaes.maximise`` on a fitness costing microseconds).
   Measured side by side in one process; ``evaluation_over_pycma`` < 1 means evaluation is the
   smaller part.
+- ``maximise``: per iteration of ``eant2.cmaes.maximise`` at n = 40, 60, 83 (``maximise_split``):
+  the real fitness against a cheap one (pycma alone, the floor), interleaved, CPU time, and the
+  evaluation timed inside the run against the same call in a tight loop. What it showed (2026-12,
+  this 2-core VM): pycma behaves the same on both (an eigendecomposition every iteration either
+  way); what the real run adds is the evaluation, about 1.4x slower in situ than alone (pycma
+  evicts its caches between calls; reusing buffers does not help), and ~1% our loop. A numba
+  forward was tried and not kept: ``np.tanh`` (SIMD) is ~half the forward, numba's ``math.tanh``
+  costs 20 ns an element against numpy's 1.5-2, and a vectorised hand-written tanh still ~1.3x
+  numpy's, so the fused kernel at best matched the numpy path at these sizes.
 - ``generation``: wall time of one exploration generation (``EANT2.step``) at the paper's
   settings (population 30, 2 children, 2 CMA-ES runs each = 120 runs of up to 500 iterations)
   on the processes executor with 2 workers, from a synthetic population of 30 distinct
@@ -41,6 +50,7 @@ from threadpoolctl import threadpool_limits
 from eant2.algorithm import EANT2, EANT2Params, EANT2State, population_metrics
 from eant2.cmaes import CMAESSettings, default_popsize, maximise
 from eant2.genome import Genome, minimal
+from eant2.inputs import input_basis
 from eant2.mutation import MutationParams, mutate
 from eant2.network import compile
 from eant2.protocol import METRIC_NAMES
@@ -105,6 +115,70 @@ def iteration_split(task: Any, n: int, repeats: int, iterations: int) -> dict[st
     }
 
 
+def maximise_split(
+    task: Any, sizes: tuple[int, ...], repeats: int, iterations: int
+) -> dict[str, dict[str, float]]:
+    """Per CMA-ES iteration (ms) of ``maximise`` at each size in ``sizes``, side by side.
+
+    At each ``n``, interleaved over ``repeats`` rounds of ``iterations`` iterations (medians of
+    process CPU time): ``real_ms``, ``maximise`` on the network's real fitness (numpy forward,
+    the active task kernel, inputs prepared once as ``eant2.exploration`` does); ``pycma_ms``,
+    the same on a fitness costing microseconds (pycma alone: the floor); ``ours_ms`` their
+    difference. ``evaluation_in_situ_ms`` is the real evaluation timed inside the real run,
+    ``evaluation_alone_ms`` the same call repeated in a tight loop: in situ it is slower (pycma
+    evicts its data and code between calls), which is most of what ``ours_ms`` adds to the
+    evaluation alone; ``rest_ms`` is what remains (our loop around ask/tell, pycma slowed by
+    the evaluation's cache traffic; noise makes it negative at times).
+    """
+    return {str(n): _maximise_at(task, n, repeats, iterations) for n in sizes}
+
+
+def _maximise_at(task: Any, n: int, repeats: int, iterations: int) -> dict[str, float]:
+    """``maximise_split``'s figures at one size."""
+    rng = np.random.default_rng(n)
+    genome = grown(n, rng)
+    net, lam, inputs = compile(genome), default_popsize(len(genome)), input_basis(task.inputs)
+    spent = [0.0]
+
+    def real(W: np.ndarray) -> np.ndarray:
+        start = time.process_time()
+        values = task.fitness(net.forward(W, inputs))
+        spent[0] += time.process_time() - start
+        return np.asarray(values)
+
+    def cheap(W: np.ndarray) -> np.ndarray:
+        return -np.sum(W**2, axis=1)
+
+    settings = CMAESSettings(std_tol=0.0, max_iterations=iterations)
+    W = genome.weights + 0.01 * rng.standard_normal((lam, len(genome)))
+    real(W)  # a fresh process loads the fused task kernel on its first call
+    figures: dict[str, list[float]] = {k: [] for k in ("real", "pycma", "in_situ", "alone")}
+    for rep in range(repeats):
+        spent[0] = 0.0
+        start = time.process_time()
+        result = maximise(real, genome.weights, np.random.default_rng(rep), settings)
+        figures["real"].append((time.process_time() - start) / result.iterations)
+        figures["in_situ"].append(spent[0] / (result.iterations + 1))  # + the start vector
+        start = time.process_time()
+        result = maximise(cheap, genome.weights + 1.0, np.random.default_rng(rep), settings)
+        figures["pycma"].append((time.process_time() - start) / result.iterations)
+        spent[0] = 0.0
+        for _ in range(iterations):
+            real(W)
+        figures["alone"].append(spent[0] / iterations)
+    ms = {k: 1e3 * float(np.median(v)) for k, v in figures.items()}
+    return {
+        "n_weights": float(len(genome)),
+        "popsize": float(lam),
+        "real_ms": ms["real"],
+        "pycma_ms": ms["pycma"],
+        "ours_ms": ms["real"] - ms["pycma"],
+        "evaluation_in_situ_ms": ms["in_situ"],
+        "evaluation_alone_ms": ms["alone"],
+        "rest_ms": ms["real"] - ms["pycma"] - ms["in_situ"],
+    }
+
+
 def generation_time(
     task: Any, population_size: int, max_iterations: int, n_workers: int
 ) -> dict[str, float]:
@@ -148,6 +222,12 @@ def run(quick: bool) -> dict[str, Any]:
     return {
         "iteration": iteration_split(
             task, n=83, repeats=3 if quick else 20, iterations=20 if quick else 300
+        ),
+        "maximise": maximise_split(
+            task,
+            sizes=(40,) if quick else (40, 60, 83),
+            repeats=2 if quick else 7,
+            iterations=10 if quick else 300,
         ),
         "generation": generation_time(
             task,
