@@ -13,10 +13,11 @@ Figures (``python -m pipelines.bench --only eant2``; BLAS limited to one thread 
   evaluation timed inside the run against the same call in a tight loop. What it showed (2026-12,
   this 2-core VM): pycma behaves the same on both (an eigendecomposition every iteration either
   way); what the real run adds is the evaluation, about 1.4x slower in situ than alone (pycma
-  evicts its caches between calls; reusing buffers does not help), and ~1% our loop. A numba
-  forward was tried and not kept: ``np.tanh`` (SIMD) is ~half the forward, numba's ``math.tanh``
-  costs 20 ns an element against numpy's 1.5-2, and a vectorised hand-written tanh still ~1.3x
-  numpy's, so the fused kernel at best matched the numpy path at these sizes.
+  evicts its caches between calls; reusing buffers does not help), pycma's ``tell`` ~5% slower
+  after a real evaluation, and ~1% our loop. A numba forward was tried and not kept: ``np.tanh``
+  (SIMD) is about half the forward; numba's ``math.tanh`` costs 20 ns an element against
+  numpy's 1.5-2 (no SVML in this llvmlite), and a prototype with a vectorised tanh of its own
+  (agreeing with the numpy path to 2e-16 of scale) was 10-20% slower alone, 5-9% in situ.
 - ``generation``: wall time of one exploration generation (``EANT2.step``) at the paper's
   settings (population 30, 2 children, 2 CMA-ES runs each = 120 runs of up to 500 iterations)
   on the processes executor with 2 workers, from a synthetic population of 30 distinct
