@@ -10,7 +10,7 @@ This page asks what a robotics user asks first (numbers: ``pipelines.report.beyo
   (``reference:<algorithm>``); log axis, so convergence is a straight fall.
 - bottom: per method, mean ± sd over seeds of the one-step fitness on v2's training and test
   sets, on unseen teach poses and under image noise of sd 0.005 and 0.02 mm, and of the closed
-  loop after step 10.
+  loop after step 10; then what these numbers show, in words (``pipelines.report.findings``).
 
 The page is always there: with a note instead of curves when the runs are not of v2, and naming
 every run left out (no controller file, unreadable). ``pages`` also returns the best NEAT run's
@@ -39,6 +39,7 @@ from pipelines.report.beyond_data import (
 )
 from pipelines.report.curves import PAGE, colors
 from pipelines.report.data import ExperimentData
+from pipelines.report.findings import findings
 from pipelines.report.neat_network import NEAT_GENOME_FILE, neat_network_figure
 from pipelines.report.network import message_figure
 from pipelines.report.pages import mean_sd
@@ -168,7 +169,7 @@ def figure(beyond: Beyond) -> Figure:
     if beyond.closed_loop.empty:
         return message_figure(TITLE, "\n".join(textwrap.fill(n, 110) for n in notes))
     fig = Figure(figsize=PAGE, layout="constrained")
-    grid = fig.add_gridspec(4, 2, height_ratios=[0.15, 3.2, 1.6, 0.6])
+    grid = fig.add_gridspec(4, 2, height_ratios=[0.15, 3.0, 1.5, 1.0])
     panels = [fig.add_subplot(grid[1, column]) for column in range(len(DAMPINGS))]
     for ax, damping in zip(panels, DAMPINGS, strict=True):
         _loop_panel(ax, beyond.closed_loop, damping)
@@ -186,7 +187,11 @@ def figure(beyond: Beyond) -> Figure:
         "teach poses: test set v2-unseen; noise: Gaussian on the image coordinates (mm), test "
         "start poses of v2. Converged: within 0.01 mm RMS image error."
     )
+    shown = findings(beyond)
     lines = [textwrap.fill(how, 190), *(textwrap.fill(n, 190) for n in notes)]
+    if shown:
+        lines += ["", "What the runs show (computed from the numbers above):"]
+        lines += [textwrap.fill(f"- {line}", 190, subsequent_indent="  ") for line in shown]
     text.text(0, 1, "\n".join(lines), va="top", ha="left", fontsize=7.5, transform=text.transAxes)
     fig.suptitle(TITLE, fontsize=14)
     return fig
