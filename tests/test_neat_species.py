@@ -17,6 +17,7 @@ from neat.species import DefaultSpeciesSet
 import baselines.neat.algorithm as neat_algorithm
 from baselines.neat import NEAT, NEATParams, genome_to_dict
 from baselines.neat.config import neat_config
+from baselines.neat.genome import FastGenome
 from baselines.neat.species import OneSpeciesSet, distance_bound
 from eant2.tasks.visual_servoing import load_task
 
@@ -27,15 +28,18 @@ GROWTH = {"conn_add_prob": 0.3, "node_add_prob": 0.2, "weight_mutate_rate": 0.8}
 def _run(params: NEATParams, species_set: type, generations: int) -> tuple[Any, list, int]:
     """(final state, metrics history, genome distances computed) with ``species_set``."""
     calls = 0
-    distance = DefaultGenome.distance
 
-    def counted(self: DefaultGenome, other: DefaultGenome, config: Any) -> float:
-        nonlocal calls
-        calls += 1
-        return float(distance(self, other, config))
+    def counting(distance: Any) -> Any:
+        def counted(self: DefaultGenome, other: DefaultGenome, config: Any) -> float:
+            nonlocal calls
+            calls += 1
+            return float(distance(self, other, config))
+
+        return counted
 
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(DefaultGenome, "distance", counted)
+        for genome_type in (DefaultGenome, FastGenome):  # neat-python's and ours
+            patch.setattr(genome_type, "distance", counting(genome_type.distance))
         patch.setattr(neat_config(params), "species_set_type", species_set)
         patch.setattr(neat_algorithm, "OneSpeciesSet", species_set)
         algorithm = NEAT(params)

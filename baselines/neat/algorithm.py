@@ -43,6 +43,7 @@ from neat.species import DefaultSpeciesSet, Species
 
 from baselines.neat.config import NEATParams, ini_text, neat_config, write_ini
 from baselines.neat.evaluate import compile_genome, evaluate_genomes
+from baselines.neat.genome import FastGenome
 from baselines.neat.species import OneSpeciesSet
 from eant2.protocol import ALGORITHMS, Controller, Metrics, Task
 
@@ -161,7 +162,7 @@ def genome_to_dict(genome: DefaultGenome, params: NEATParams) -> dict[str, Any]:
 STATE_CLASSES: tuple[type, ...] = (
     NEATState,
     NEATParams,
-    DefaultGenome,
+    FastGenome,  # its genomes (neat-python's DefaultGenome with faster reproduction)
     DefaultNodeGene,
     DefaultConnectionGene,
     DefaultSpeciesSet,
@@ -176,8 +177,9 @@ STATE_CLASSES: tuple[type, ...] = (
 class NEAT:
     """neat-python's NEAT with the paper's settings (module docstring; ``NEATParams``)."""
 
-    def __init__(self, params: NEATParams) -> None:
+    def __init__(self, params: NEATParams, genome_type: type = FastGenome) -> None:
         self.params = params
+        self.genome_type = genome_type  # neat.DefaultGenome: neat-python's own (same results)
 
     def init(self, task: Task, rng: np.random.Generator) -> NEATState:
         """The initial population (neat-python's ``Population(config)``), seeded from ``rng``."""
@@ -187,7 +189,7 @@ class NEAT:
                 f"NEATParams.num_inputs/num_outputs={p.num_inputs}/{p.num_outputs} do not "
                 f"match the task's {task.n_inputs}/{task.n_outputs}"
             )
-        config = neat_config(p)
+        config = neat_config(p, self.genome_type)
         seed = int(rng.integers(2**63 - 1))  # neat-python's global `random` is seeded with it
 
         def create() -> neat.Population:
@@ -209,7 +211,7 @@ class NEAT:
     def step(self, state: NEATState) -> tuple[NEATState, Metrics]:
         """Evaluate generation ``state.generation`` and breed the next one (one neat-python
         generation); metrics describe the evaluated generation and the best so far."""
-        config = neat_config(state.params)
+        config = neat_config(state.params, self.genome_type)
         task = state.task
         evaluated: list[tuple[list[DefaultGenome], np.ndarray]] = []
 
@@ -265,7 +267,7 @@ class NEAT:
         """The best genome evaluated so far as a controller ``(N, 10) -> (N, 3)``."""
         if state.best is None:
             raise ValueError("NEAT.best: no generation has been evaluated yet (call step first)")
-        return compile_genome(state.best, neat_config(state.params))
+        return compile_genome(state.best, neat_config(state.params, self.genome_type))
 
     def controller_artifact(self, state: NEATState) -> dict[str, Any]:
         """What the pipeline logs as ``best/<name>``: the best genome (``neat_genome.json``)

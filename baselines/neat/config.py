@@ -53,6 +53,7 @@ from neat.genome import DefaultGenomeConfig
 from neat.math_util import stat_functions
 
 from baselines.neat.functions import ACTIVATIONS, AGGREGATIONS
+from baselines.neat.genome import FastGenome, check_config
 from baselines.neat.species import OneSpeciesSet
 
 INIT_TYPES: tuple[str, ...] = ("gaussian", "uniform")
@@ -303,11 +304,14 @@ def write_ini(params: NEATParams, path: str | os.PathLike[str]) -> Path:
 
 
 @functools.lru_cache(maxsize=16)
-def neat_config(params: NEATParams) -> neat.Config:
+def neat_config(params: NEATParams, genome_type: type = FastGenome) -> neat.Config:
     """``neat.Config`` parsed from the INI file of ``params`` (written to a temporary file).
 
-    Cached per params: its only mutable parts (``genome_config.node_indexer`` and
-    ``innovation_tracker``) are set from the algorithm state before each use.
+    ``genome_type``: ``FastGenome`` (``baselines.neat.genome``: neat-python's genome, same
+    draws and results, faster) or neat-python's own ``neat.DefaultGenome``; both read the INI
+    file's ``[DefaultGenome]`` section. Cached per arguments: its only mutable parts
+    (``genome_config.node_indexer`` and ``innovation_tracker``) are set from the algorithm state
+    before each use.
     """
     with tempfile.TemporaryDirectory(prefix="neat-config-") as folder:
         path = write_ini(params, Path(folder) / "neat.ini")
@@ -320,4 +324,9 @@ def neat_config(params: NEATParams) -> neat.Config:
         )
     # neat-python's speciation minus the distances that change nothing (same results)
     config.species_set_type = OneSpeciesSet
+    if genome_type is FastGenome:
+        check_config(config.genome_config)  # one line if FastGenome would not be exact
+    elif genome_type is not neat.DefaultGenome:
+        raise ValueError(f"genome_type={genome_type!r}; allowed: FastGenome | neat.DefaultGenome")
+    config.genome_type = genome_type
     return config
