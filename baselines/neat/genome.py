@@ -33,6 +33,7 @@ populations and ``random`` state over seeded runs (``tests/test_neat_genome.py``
 
 from __future__ import annotations
 
+import functools
 from random import choice, gauss, random, uniform
 from typing import Any
 
@@ -124,6 +125,13 @@ def _spec(config: Any) -> dict[str, Any]:
     return spec
 
 
+@functools.lru_cache(maxsize=4096)
+def _acyclic_keys(keys: tuple[tuple[int, int], ...]) -> bool:
+    """``_acyclic`` of a genome's connection keys, cached: a generation's ~``pop_size / 5``
+    parents each recombine several times (the key tuple is the whole input, so a hit is exact)."""
+    return _acyclic(keys)
+
+
 def _acyclic(connections: Any) -> bool:
     """Whether the graph of connection keys ``(in, out)`` has no cycle (self-loops count)."""
     successors: dict[int, list[int]] = {}
@@ -151,9 +159,17 @@ def _acyclic(connections: Any) -> bool:
     return True
 
 
+_new = object.__new__
+
+
 def _new_connection(key: Any, innovation: int, weight: Any, enabled: Any) -> Any:
-    gene = DefaultConnectionGene.__new__(DefaultConnectionGene)
-    gene.__dict__.update(key=key, innovation=innovation, weight=weight, enabled=enabled)
+    """A ``DefaultConnectionGene`` with neat-python's attribute order (``__init__``, then
+    ``_gene_attributes``) and no ``__init__`` checks (the values come from valid genes)."""
+    gene = _new(DefaultConnectionGene)
+    gene.key = key
+    gene.innovation = innovation
+    gene.weight = weight
+    gene.enabled = enabled
     return gene
 
 
@@ -172,29 +188,25 @@ def _copy_connection(g: Any) -> Any:
 
 
 def _cross_node(n1: Any, n2: Any) -> Any:
-    """``BaseGene.crossover`` of two node genes (same key)."""
-    gene = DefaultNodeGene.__new__(DefaultNodeGene)
-    gene.__dict__.update(
-        key=n1.key,
-        bias=n1.bias if random() > 0.5 else n2.bias,
-        response=n1.response if random() > 0.5 else n2.response,
-        activation=n1.activation if random() > 0.5 else n2.activation,
-        aggregation=n1.aggregation if random() > 0.5 else n2.aggregation,
-        time_constant=n1.time_constant if random() > 0.5 else n2.time_constant,
-    )
+    """``BaseGene.crossover`` of two node genes (same key); one draw per attribute, in order."""
+    gene = _new(DefaultNodeGene)
+    gene.key = n1.key
+    gene.bias = n1.bias if random() > 0.5 else n2.bias
+    gene.response = n1.response if random() > 0.5 else n2.response
+    gene.activation = n1.activation if random() > 0.5 else n2.activation
+    gene.aggregation = n1.aggregation if random() > 0.5 else n2.aggregation
+    gene.time_constant = n1.time_constant if random() > 0.5 else n2.time_constant
     return gene
 
 
 def _copy_node(n: Any) -> Any:
-    gene = DefaultNodeGene.__new__(DefaultNodeGene)
-    gene.__dict__.update(
-        key=n.key,
-        bias=n.bias,
-        response=n.response,
-        activation=n.activation,
-        aggregation=n.aggregation,
-        time_constant=n.time_constant,
-    )
+    gene = _new(DefaultNodeGene)
+    gene.key = n.key
+    gene.bias = n.bias
+    gene.response = n.response
+    gene.activation = n.activation
+    gene.aggregation = n.aggregation
+    gene.time_constant = n.time_constant
     return gene
 
 
@@ -207,7 +219,7 @@ class FastGenome(DefaultGenome):
             parent1, parent2 = genome1, genome2
         else:
             parent1, parent2 = genome2, genome1
-        if config.feed_forward and not _acyclic(parent1.connections):
+        if config.feed_forward and not _acyclic_keys(tuple(parent1.connections)):
             super().configure_crossover(genome1, genome2, config)  # neat-python's cycle tests
             return
         p1 = {cg.innovation: cg for cg in parent1.connections.values()}
