@@ -119,6 +119,15 @@ def _spec(config: Any) -> dict[str, Any]:
             "activation": (config.activation_mutate_rate, config.activation_options),
             "aggregation": (config.aggregation_mutate_rate, config.aggregation_options),
             "weight_coefficient": config.compatibility_weight_coefficient,
+            # our config: bias, response, time constant never mutate, nor the strings
+            "nodes_fixed": all(
+                (mutate_rate, either) == (0.0, 0.0)
+                for mutate_rate, either, *_ in (
+                    _float_spec(config, name) for name in ("bias", "response", "time_constant")
+                )
+            )
+            and config.activation_mutate_rate <= 0
+            and config.aggregation_mutate_rate <= 0,
             "disjoint_coefficient": config.compatibility_disjoint_coefficient,
         }
         setattr(config, _SPEC, spec)
@@ -174,13 +183,18 @@ def _new_connection(key: Any, innovation: int, weight: Any, enabled: Any) -> Any
 
 
 def _cross_connection(g1: Any, g2: Any) -> Any:
-    """``BaseGene.crossover`` of two connection genes (same key and innovation)."""
-    weight = g1.weight if random() > 0.5 else g2.weight
+    """``BaseGene.crossover`` of two connection genes (same key and innovation); the gene as
+    ``_new_connection`` builds it (inlined: this runs once per inherited connection)."""
+    gene = _new(DefaultConnectionGene)
+    gene.key = g1.key
+    gene.innovation = g1.innovation
+    gene.weight = g1.weight if random() > 0.5 else g2.weight
     enabled = g1.enabled if random() > 0.5 else g2.enabled
     if not g1.enabled or not g2.enabled:
         if random() < 0.75:
             enabled = False
-    return _new_connection(g1.key, g1.innovation, weight, enabled)
+    gene.enabled = enabled
+    return gene
 
 
 def _copy_connection(g: Any) -> Any:
@@ -283,6 +297,10 @@ class FastGenome(DefaultGenome):
         bias, response, time_constant = spec["bias"], spec["response"], spec["time_constant"]
         act_rate, act_options = spec["activation"]
         agg_rate, agg_options = spec["aggregation"]
+        if spec["nodes_fixed"]:  # each float draws random() and keeps its value (r >= 0.0)
+            for _ in range(3 * len(self.nodes)):
+                random()
+            return
         for ng in self.nodes.values():
             ng.bias = _mutate_float(ng.bias, bias)
             ng.response = _mutate_float(ng.response, response)
