@@ -209,3 +209,18 @@ def test_acyclic_agrees_with_neat_pythons_creates_cycle() -> None:
                 expected = False
             built.append(edge)
         assert _acyclic({e: None for e in edges}) is expected
+
+
+def test_bench_side_by_side_agrees_and_restores_what_it_times() -> None:
+    from baselines.neat.species import OneSpeciesSet
+    from pipelines.bench.neat import our_generation_ms, stock_vs_fast
+
+    originals = (neat.DefaultReproduction.reproduce, OneSpeciesSet.speciate)
+    figures = stock_vs_fast(load_task(), 30, evolved=5, measured=3)  # raises if they diverge
+    assert (neat.DefaultReproduction.reproduce, OneSpeciesSet.speciate) == originals
+    for name in ("stock", "fast"):
+        parts = figures[name]
+        assert parts["reproduction_cpu_ms"] > 0 and parts["evaluation_cpu_ms"] > 0
+        split = sum(parts[f"{k}_cpu_ms"] for k in ("reproduction", "speciation", "evaluation"))
+        assert 0 < split < 1.5 * parts["step_cpu_ms"]  # medians of parts: near the step's
+    assert our_generation_ms(load_task(), 10, evolved=2, measured=2)["step_cpu_ms"] > 0

@@ -9,6 +9,8 @@ One concept per module:
 - ``evaluate``: every genome of a population on all tasks at once, equal to
   ``neat.nn.FeedForwardNetwork.activate``;
 - ``plan``: one genome's structure compiled to dense numpy operations;
+- ``genome``: ``FastGenome``, neat-python's genome with the same draws and results, faster;
+- ``species``: ``OneSpeciesSet``, neat-python's speciation without distances that change nothing;
 - ``functions``: neat-python's activation and aggregation functions on arrays.
 """
 

@@ -20,6 +20,10 @@ run's ``numpy.random.Generator``; each call swaps the run's ``random`` state in,
 neat-python and swaps the caller's state back, so a run depends on its state alone and the
 rest of the process does not see its draws (not thread-safe: ``random`` is global).
 
+Genomes: ``FastGenome`` (``baselines.neat.genome``; neat-python's ``DefaultGenome`` with the
+same random draws and results, faster reproduction); ``NEAT(params, neat.DefaultGenome)`` runs
+neat-python's own, for comparison (tests, bench).
+
 Long runs: species' ``fitness_history`` is kept as its maximum only (all DefaultStagnation
 reads) so that a generation costs the same at 100 and at 100,000.
 """

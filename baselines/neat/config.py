@@ -34,6 +34,9 @@ parses that file back into a ``neat.Config``. How each NEAT4J setting maps onto 
   weights, and the built-in keeps the INI file usable with plain neat-python.
 - neat-python always recombines two parents drawn from the best ``survival_threshold`` fraction
   (possibly the same one twice); it has no crossover probability to set.
+- genomes: ``neat_config`` makes neat-python use ``FastGenome`` (``baselines.neat.genome``: the
+  same draws and genomes as ``DefaultGenome``, faster) and ``OneSpeciesSet``; neither changes a
+  setting or a result.
 """
 
 from __future__ import annotations

@@ -15,20 +15,31 @@ in the same order, with the same arguments:
   disable draw when a parent's gene is disabled; genes are built with the attributes in
   neat-python's order. Skipped: ``creates_cycle`` for each inherited connection. Every
   inherited key is a connection of the fitter parent; when that parent's graph is acyclic
-  (checked here, once per crossover) no subset of it has a cycle, so neat-python's test is
-  False for every gene. A cyclic parent (never made by feed-forward NEAT) takes neat-python's
-  own test.
+  (checked here once per parent structure, cached by its tuple of keys) no subset of it has a
+  cycle, so neat-python's test is False for every gene. A cyclic parent (never made by
+  feed-forward NEAT) takes neat-python's own ``configure_crossover``. Genes are created with
+  ``object.__new__`` and their attributes assigned in ``__init__``'s then
+  ``_gene_attributes``' order (the same ``__dict__``, so the same pickle), without the
+  constructor's asserts (keys and innovations come from valid genes).
 - ``mutate``: the four structural draws and neat-python's own structural methods
   (``mutate_add_node`` etc., rare, unchanged), then per connection and per node the attribute
   mutation of ``attributes.py`` with the config values read once: a float attribute always
   draws ``random()``, perturbs with ``gauss(0, power)`` and clamps, or redraws by its
   init type (``gauss``/``uniform``); a bool draws only if its rate is > 0, then
-  ``random() < 0.5``; a string only if its rate is > 0, then ``choice(options)``.
+  ``random() < 0.5``; a string only if its rate is > 0, then ``choice(options)``. Where no node
+  attribute can change (our config: bias, response, time constant with mutate and replace
+  rate 0, string rates 0), a node's mutation is its three ``random()`` draws (``r < 0.0``
+  is never true), so only those are made.
 - ``distance``: the same sums in the same order (floats are added exactly as neat-python does).
 
-Configs it does not cover (other gene classes or attributes, ``single_structural_mutation``)
-are refused with one line by ``check_config``. Tested against ``DefaultGenome``: identical
-populations and ``random`` state over seeded runs (``tests/test_neat_genome.py``).
+Not changed: neat-python itself, ``configure_new`` (the first population), the structural
+mutations, ``Population``/``DefaultReproduction``/stagnation, and every setting. Configs it does
+not cover (other gene classes or attributes, ``single_structural_mutation``) are refused with one
+line by ``check_config``; ``neat_config(params, neat.DefaultGenome)`` runs neat-python's own
+genome. Tested against ``DefaultGenome``: identical histories, populations (every attribute,
+in order), keys and ``random`` state over seeded runs, 300 paper generations at population 150
+and 30 among them, and single crossovers, mutations and distances (``tests/test_neat_genome.py``).
+Speed side by side: ``python -m pipelines.bench --only neat`` (``stock_vs_fast``).
 """
 
 from __future__ import annotations
