@@ -118,7 +118,9 @@ def _mutate_float(value: Any, spec: tuple[Any, ...]) -> Any:
 
 
 def _spec(config: Any) -> dict[str, Any]:
-    """The config values the hot loops read, computed once per genome config."""
+    """The config values the hot loops read, computed once per genome config and kept on it
+    (neat-python never changes a parsed config's settings; only ``node_indexer`` and
+    ``innovation_tracker``, which are read live). Refuses an uncovered config."""
     spec = config.__dict__.get(_SPEC)
     if spec is None:
         check_config(config)
