@@ -8,9 +8,10 @@ keeps one record per segment in FILE (JSON): start, end, wall seconds, exit code
 commit, and the 1-minute load average sampled every ``--every`` seconds. The record is
 rewritten atomically at every sample while COMMAND runs, so a segment cut off by a kill that
 takes this process too is still on file, short by at most one sampling interval
-(``status: "running"`` marks such a segment). SIGINT and SIGTERM are passed on to COMMAND, which
-ends cleanly (the pipeline saves its checkpoints); this process then records the exit code and
-exits with it.
+(``status: "running"`` marks such a segment). COMMAND runs in a process group of its own, and
+SIGINT and SIGTERM are passed on to that whole group, as a terminal's Ctrl-C reaches every
+process of its foreground group: a joblib sweep's workers get it too and end cleanly (the
+pipeline saves their checkpoints); this process then records the exit code and exits with it.
 
 ``python -m pipelines.sweeptime --summary FILE`` prints the total and the segments.
 """
@@ -130,7 +131,7 @@ def run(log: Path, command: list[str], every: float) -> int:
             write_segments(log, [*previous, segment])
 
     try:
-        child = subprocess.Popen(command)
+        child = subprocess.Popen(command, start_new_session=True)  # its own process group
     except OSError as error:  # nothing ran: nothing is recorded
         raise SystemExit(f"sweeptime: cannot run {command[0]!r}: {error}") from None
     record()
@@ -146,7 +147,7 @@ def run(log: Path, command: list[str], every: float) -> int:
 
     def forward(signum: int, _frame: object) -> None:
         with contextlib.suppress(ProcessLookupError):
-            child.send_signal(signum)
+            os.killpg(child.pid, signum)  # the launcher and every worker it started
 
     handlers = {sig: signal.signal(sig, forward) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:

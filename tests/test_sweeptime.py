@@ -64,6 +64,30 @@ def test_a_killed_segment_stays_on_file_as_running(tmp_path: Path) -> None:
     assert segment.wall_s > 0.3
 
 
+def test_a_signal_reaches_the_commands_workers_too(tmp_path: Path) -> None:
+    """Like Ctrl-C in a terminal: a launcher's worker processes get SIGINT as well."""
+    log, ready, got = tmp_path / "time.json", tmp_path / "ready", tmp_path / "got"
+    worker = (
+        "import pathlib, signal, sys, time\n"
+        f"got = pathlib.Path({str(got)!r})\n"
+        "signal.signal(signal.SIGINT, lambda *a: (got.touch(), sys.exit(0)))\n"
+        f"pathlib.Path({str(ready)!r}).touch()\n"
+        "time.sleep(60)\n"
+    )
+    launcher = (
+        "import signal, subprocess, sys\n"
+        "signal.signal(signal.SIGINT, signal.SIG_IGN)  # a launcher that waits for its workers\n"
+        f"sys.exit(subprocess.call([sys.executable, '-c', {worker!r}]))\n"
+    )
+    wrapper = _wrapper(log, launcher)
+    _wait_for(ready.exists)
+    os.kill(wrapper.pid, signal.SIGINT)
+    assert wrapper.wait(timeout=20) == 0
+    assert got.exists()
+    (segment,) = sweeptime.read_segments(log)
+    assert (segment.status, segment.exit_code) == (sweeptime.DONE, 0)
+
+
 def test_sigterm_reaches_the_command_and_its_exit_code_is_recorded(tmp_path: Path) -> None:
     log, marker = tmp_path / "time.json", tmp_path / "started"
     code = (

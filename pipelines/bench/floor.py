@@ -7,13 +7,15 @@ divided by the machine's 2 cores:
   population ``4 + int(3 ln n)`` = 17 and our options (``eant2.cmaes``: no global RNG, silent),
   on a fitness costing microseconds, times every CMA-ES iteration of the sweep;
 - neat-python: one generation of ``neat.Population.run`` (reproduction, stagnation, speciation)
-  with our NEAT config at population 150 and at 30, on a fitness that costs nothing (seeded
-  random values), times every NEAT generation of the sweep.
+  as shipped (``DefaultGenome``, ``DefaultSpeciesSet``) with our NEAT config at population 150
+  and at 30, continuing a population evolved for ``EVOLVED`` (2,000) generations on the task, on
+  a fitness that costs nothing (seeded random values), times every NEAT generation of the sweep.
 
 The prediction takes our measured costs instead: a whole CMA-ES iteration of ours at ``n = 83``
 (network and task fitness on the 1023 tasks plus ``eant2.cmaes.maximise``'s ask/tell,
 ``pipelines.bench.eant2.iteration_split``) and a whole NEAT generation of ours
-(``NEAT.step``, ``pipelines.bench.neat``), per job of the sweep, and schedules the jobs in the
+(``NEAT.step`` with ``FastGenome`` on the same evolved population,
+``pipelines.bench.neat.our_generation_ms``), per job of the sweep, and schedules the jobs in the
 sweep's order (``conf/experiment/paper.yaml``: longest first) on 2 workers, each job on one core,
 as ``hydra/launcher=joblib`` runs them. It leaves out job start-up and the store (seconds a job)
 and assumes 2 free cores; the machine is shared (``load_average``).
@@ -31,6 +33,9 @@ stops at the 500-iteration cap (true of every run so far: ``cma_stopped_cap``), 
 evaluations divided by ``1 + 500 x popsize(best size)``, capped at 120 (30 x 2 x 2): 1,198 runs,
 0.60 million iterations a seed. Every iteration is costed at ``n = 83``, the paper's size at
 generation 15 and more than most of ours, in the floor and the prediction alike.
+
+A prediction, at assumed sizes; ``pipelines.bench.sweepfloor`` costs the same work after a sweep
+at the sizes it really had (NEAT's populations keep growing after 2,000 generations).
 """
 
 from __future__ import annotations
@@ -41,22 +46,27 @@ import os
 import random
 import statistics
 import sys
+import tempfile
 import time
+from collections.abc import Mapping
 from itertools import count
+from pathlib import Path
 from typing import Any
 
 import cma
 import neat
 import numpy as np
+from neat.genes import DefaultConnectionGene, DefaultNodeGene
+from neat.innovation import InnovationTracker
 from neat.reporting import ReporterSet
 from neat.species import DefaultSpeciesSet
 
 from baselines.neat import NEAT, NEATParams
-from baselines.neat.config import neat_config
+from baselines.neat.config import neat_config, write_ini
 from baselines.neat.species import OneSpeciesSet
 from eant2.tasks.visual_servoing import load_task
 from pipelines.bench.eant2 import iteration_split
-from pipelines.bench.neat import _generations
+from pipelines.bench.neat import EVOLVED, evolved_state, our_generation_ms
 
 #: CMA-ES runs per EANT2 generation 0..15 (module docstring).
 RUNS_PER_GENERATION: tuple[int, ...] = (
@@ -116,13 +126,43 @@ def pycma_ms(n: int, iterations: int) -> float:
     return 1e3 * statistics.median(blocks)
 
 
-def neat_library_ms(pop_size: int, warmup: int, measured: int) -> float:
-    """CPU milliseconds of one neat-python generation at ``pop_size`` on a zero-cost fitness
-    (median), with neat-python's own classes as shipped (``DefaultSpeciesSet``, not our
-    ``OneSpeciesSet``); Python's global ``random`` is seeded for it and restored afterwards."""
+def stock_population(population: Mapping[int, Any]) -> dict[int, neat.DefaultGenome]:
+    """Copies of ``population``'s genomes as neat-python's own classes (same genes and values;
+    ``FastGenome`` adds behaviour, no state)."""
+    stock = {}
+    for key, genome in population.items():
+        twin = copy.deepcopy(genome)
+        twin.__class__ = neat.DefaultGenome
+        for gene in twin.nodes.values():
+            gene.__class__ = DefaultNodeGene
+        for gene in twin.connections.values():
+            gene.__class__ = DefaultConnectionGene
+        twin.fitness = None
+        stock[key] = twin
+    return stock
+
+
+def neat_library_ms(
+    population: Mapping[int, Any],
+    params: NEATParams,
+    innovations: int,
+    warmup: int = 3,
+    measured: int = 20,
+) -> float:
+    """CPU milliseconds of one generation of neat-python *as shipped* (``DefaultGenome``,
+    ``DefaultSpeciesSet``) continuing ``population`` (``innovations``: its run's innovation
+    counter), on a zero-cost fitness (seeded random values): median of ``measured`` after
+    ``warmup``. Python's global ``random`` is seeded for neat-python (which draws from it) and
+    restored afterwards."""
+    with tempfile.TemporaryDirectory(prefix="neat-floor-") as folder:
+        config = neat.Config(
+            neat.DefaultGenome,
+            neat.DefaultReproduction,
+            DefaultSpeciesSet,
+            neat.DefaultStagnation,
+            str(write_ini(params, Path(folder) / "neat.ini")),
+        )
     values = np.random.default_rng(0)
-    config = copy.copy(neat_config(NEATParams(pop_size=pop_size)))
-    config.species_set_type = DefaultSpeciesSet
 
     def fitness(genomes: list[tuple[int, Any]], _: Any) -> None:
         for (_, genome), f in zip(genomes, -values.random(len(genomes)), strict=True):
@@ -131,12 +171,16 @@ def neat_library_ms(pop_size: int, warmup: int, measured: int) -> float:
     saved = random.getstate()
     try:
         random.seed(0)
-        population = neat.Population(config)
-        population.run(fitness, warmup)
+        genomes = stock_population(population)
+        species = DefaultSpeciesSet(config.species_set_config, ReporterSet())
+        species.speciate(config, genomes, 0)
+        run = neat.Population(config, initial_state=(genomes, species, 0))
+        run.reproduction.innovation_tracker = InnovationTracker(innovations)
+        run.run(fitness, warmup)
         times = []
         for _ in range(measured):
             start = time.process_time()
-            population.run(fitness, 1)
+            run.run(fitness, 1)
             times.append(time.process_time() - start)
     finally:
         random.setstate(saved)
@@ -148,8 +192,8 @@ def speciation_ms(task: Any, pop_size: int, warmup: int, repeats: int) -> dict[s
     population (``warmup`` NEAT generations) by neat-python's ``DefaultSpeciesSet`` and by
     ``OneSpeciesSet`` (median of ``repeats``, alternating); both must give the same species."""
     params = NEATParams(pop_size=pop_size)
-    config = neat_config(params)
-    algorithm = NEAT(params)
+    config = neat_config(params, neat.DefaultGenome)
+    algorithm = NEAT(params, neat.DefaultGenome)  # neat-python's own distance on both sides
     state = algorithm.init(task, np.random.default_rng(0))
     for _ in range(warmup):
         state, _ = algorithm.step(state)
@@ -215,14 +259,18 @@ def run(quick: bool) -> dict[str, Any]:
     load_before = os.getloadavg()[0]
     task = load_task()
     iterations, warmup, measured = (5, 3, 5) if quick else (30, 50, 200)
+    evolved = 20 if quick else EVOLVED
     split = iteration_split(task, N_WEIGHTS, repeats=3 if quick else 20, iterations=10 * iterations)
     costs = {
         "pycma": pycma_ms(N_WEIGHTS, iterations),
         "eant2_iteration": split["evaluation_ms"] + split["pycma_ask_tell_ms"],
     }
     for pop, _ in SWEEP.neat_jobs:
-        costs[f"neat_lib_{pop}"] = neat_library_ms(pop, warmup, measured)
-        costs[f"neat_step_{pop}"] = _generations(task, pop, warmup, measured)["step_cpu_ms"]
+        state = evolved_state(task, pop, evolved)
+        costs[f"neat_lib_{pop}"] = neat_library_ms(
+            state.population, state.params, state.innovations, measured=max(5, measured // 10)
+        )
+        costs[f"neat_step_{pop}"] = our_generation_ms(task, pop, evolved, measured)["step_cpu_ms"]
     figures = predict(costs)
     lever = {
         f"pop_{pop}": speciation_ms(task, pop, warmup, repeats=5 if quick else 30)

@@ -27,30 +27,20 @@ The fixed-topology ablation is not part of the issue's sweep and is costed separ
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import os
-import random
-import statistics
 import sys
-import tempfile
-import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import neat
 import numpy as np
-from neat.innovation import InnovationTracker
-from neat.reporting import ReporterSet
 from threadpoolctl import threadpool_limits
 
-from baselines.neat import NEATParams
-from baselines.neat.config import write_ini
 from eant2.checkpoint import load_checkpoint
 from eant2.tasks.visual_servoing import load_task
 from pipelines import sweeptime
-from pipelines.bench.floor import pycma_ms
+from pipelines.bench.floor import neat_library_ms, pycma_ms
 from pipelines.loop import CHECKPOINT, read_run_id
 from pipelines.methods import checkpoint_classes, load_methods
 from pipelines.report.data import Selection, load_experiment, open_client
@@ -73,65 +63,6 @@ def pycma_seconds(iterations: np.ndarray, weights: np.ndarray, curve: Mapping[in
     if np.any(weights[ok] > ns[-1]) or np.any(weights[ok] < ns[0]):
         raise ValueError(f"weights outside the measured range {ns[0]:.0f}..{ns[-1]:.0f}")
     return float(np.sum(iterations[ok] * np.interp(weights[ok], ns, ms)) / 1e3)
-
-
-def stock_population(population: Mapping[int, Any]) -> dict[int, neat.DefaultGenome]:
-    """Copies of ``population``'s genomes as neat-python's own classes (same genes, values)."""
-    stock = {}
-    for key, genome in population.items():
-        twin = copy.deepcopy(genome)
-        twin.__class__ = neat.DefaultGenome
-        for gene in twin.nodes.values():
-            gene.__class__ = neat.genes.DefaultNodeGene
-        for gene in twin.connections.values():
-            gene.__class__ = neat.genes.DefaultConnectionGene
-        twin.fitness = None
-        stock[key] = twin
-    return stock
-
-
-def stock_generation_ms(
-    population: Mapping[int, Any],
-    params: NEATParams,
-    innovations: int,
-    warmup: int = 3,
-    measured: int = 20,
-) -> float:
-    """CPU ms of one generation of neat-python as shipped on ``population`` (median of
-    ``measured`` after ``warmup``; ``innovations``: the run's innovation counter); zero-cost
-    fitness (seeded random values). Python's global ``random`` is seeded for neat-python
-    (which draws from it) and restored afterwards."""
-    with tempfile.TemporaryDirectory(prefix="neat-floor-") as folder:
-        config = neat.Config(
-            neat.DefaultGenome,
-            neat.DefaultReproduction,
-            neat.DefaultSpeciesSet,
-            neat.DefaultStagnation,
-            str(write_ini(params, Path(folder) / "neat.ini")),
-        )
-    values = np.random.default_rng(0)
-
-    def fitness(genomes: list[tuple[int, Any]], _: Any) -> None:
-        for (_, genome), f in zip(genomes, -values.random(len(genomes)), strict=True):
-            genome.fitness = float(f)
-
-    saved = random.getstate()
-    try:
-        random.seed(0)
-        genomes = stock_population(population)
-        species = neat.DefaultSpeciesSet(config.species_set_config, ReporterSet())
-        species.speciate(config, genomes, 0)
-        run = neat.Population(config, initial_state=(genomes, species, 0))
-        run.reproduction.innovation_tracker = InnovationTracker(innovations)
-        run.run(fitness, warmup)
-        times = []
-        for _ in range(measured):
-            start = time.process_time()
-            run.run(fitness, 1)
-            times.append(time.process_time() - start)
-    finally:
-        random.setstate(saved)
-    return 1e3 * statistics.median(times)
 
 
 def _checkpoints(sweep_dir: Path) -> dict[str, Path]:
@@ -174,7 +105,7 @@ def measure(
                 f"sweepfloor: no checkpoint of NEAT run {run['run_id']} in {sweep_dir}"
             )
         state, _ = load_checkpoint(path, "neat", classes=classes)
-        ms = stock_generation_ms(state.population, state.params, state.innovations)
+        ms = neat_library_ms(state.population, state.params, state.innovations)
         stock_ms[run["run_id"]] = ms
         seconds = state.generation * ms / 1e3
         per_run.append({"run_id": run["run_id"], "group": run["algorithm"], "floor_s": seconds})
