@@ -421,6 +421,7 @@ def test_command_line(store: tuple[str, SyntheticExperiment], tmp_path: Path) ->
         "quick.csv",
         "quick.history.csv.gz",
         "quick.json",
+        "quick.md",
         "quick.pdf",
     ]
     assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no outputs/, .hydra/, report.log

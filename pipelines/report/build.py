@@ -5,8 +5,10 @@ full histories (``pipelines.report.data``), computes the summary (``pipelines.re
 draws the pages (``figures``, ``network``, ``pages``, ``comparepage``) and writes one multi-page
 PDF plus a CSV (one row per run), a JSON summary and ``<experiment>.compare.csv`` (the published
 numbers beside ours, ``pipelines.report.compare``) and ``<experiment>.history.csv.gz`` (every
-run's history, NEAT's thinned: ``pipelines.report.export``) into ``output_dir``, named after the
-experiment. The five files are logged to the parent run(s) of the selected runs under ``report/``.
+run's history, NEAT's thinned: ``pipelines.report.export``) and ``<experiment>.md`` (the
+summary's numbers as Markdown: ``pipelines.report.markdown``) into ``output_dir``, named after
+the experiment. The six files are logged to the parent run(s) of the selected runs under
+``report/``.
 
 Pages: title; Fig. 3 (skipped if no method has more than one generation); fitness against
 compute; training vs test fitness; summary table; the three comparison pages (published
@@ -34,7 +36,7 @@ from mlflow.exceptions import MlflowException
 
 from eant2.genome import Genome
 from pipelines.config import CONF_DIR
-from pipelines.report import beyond, compare, comparepage, export, summary
+from pipelines.report import beyond, compare, comparepage, export, markdown, summary
 from pipelines.report.curves import Curves, PlotSettings, style
 from pipelines.report.data import (
     ExperimentData,
@@ -164,6 +166,7 @@ class Outputs:
     json: Path
     compare: Path  # the published numbers beside ours, one row per value and group
     history: Path  # every run's history, thinned (pipelines.report.export)
+    markdown: Path  # the JSON summary's numbers as Markdown (pipelines.report.markdown)
 
 
 def output_paths(output_dir: Path, experiment_name: str) -> Outputs:
@@ -176,7 +179,7 @@ def output_paths(output_dir: Path, experiment_name: str) -> Outputs:
     if not os.access(output_dir, os.W_OK | os.X_OK):
         raise ReportError(f"output_dir={str(output_dir)!r}: not writable")
     stem = re.sub(r"[^A-Za-z0-9._-]+", "_", experiment_name).strip("._") or "experiment"
-    suffixes = ("pdf", "csv", "json", "compare.csv", "history.csv.gz")
+    suffixes = ("pdf", "csv", "json", "compare.csv", "history.csv.gz", "md")
     return Outputs(*(output_dir / f"{stem}.{suffix}" for suffix in suffixes))
 
 
@@ -204,7 +207,9 @@ def write(contents: Contents, outputs: Outputs) -> None:
         per_run.to_csv(outputs.csv, index=False)  # the summary first, then the run's config
         contents.compare.published.to_csv(outputs.compare, index=False)
         contents.histories.to_csv(outputs.history, index=False)  # gzip, by the suffix
-        outputs.json.write_text(json.dumps(summary_document(contents), indent=2) + "\n")
+        document = summary_document(contents)
+        outputs.json.write_text(json.dumps(document, indent=2) + "\n")
+        outputs.markdown.write_text(markdown.summary_markdown(json.loads(outputs.json.read_text())))
     except OSError as error:
         partial.unlink(missing_ok=True)
         raise ReportError(
@@ -242,9 +247,9 @@ def summary_document(contents: Contents) -> dict[str, Any]:
 
 
 def publish(client: MlflowClient, contents: Contents, outputs: Outputs) -> list[str]:
-    """Log the four files to every parent run of the selection, under ``report/``."""
+    """Log every output file to every parent run of the selection, under ``report/``."""
     for parent in contents.meta.parent_run_ids:
-        for path in (outputs.pdf, outputs.csv, outputs.json, outputs.compare, outputs.history):
+        for path in dataclasses.astuple(outputs):
             client.log_artifact(parent, str(path), artifact_path="report")
     return list(contents.meta.parent_run_ids)
 
@@ -262,7 +267,7 @@ def build_report(settings: Settings) -> tuple[Contents, Outputs]:
     print(f"report: {n} run{'s' * (n != 1)} ({runs}) of {settings.selection.experiment_name}")
     print(
         f"report: wrote {outputs.pdf} ({len(contents.pages)} pages), {outputs.csv}, "
-        f"{outputs.json}, {outputs.compare}, {outputs.history}"
+        f"{outputs.json}, {outputs.compare}, {outputs.history}, {outputs.markdown}"
     )
     if settings.log_to_mlflow:
         logged = publish(client, contents, outputs)
