@@ -5,11 +5,12 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 EXPERIMENT ?= quick
 
-.PHONY: reproduce paper test test-fast golden lint bench report ui clean help
+.PHONY: reproduce paper reference test test-fast golden lint bench report ui clean help
 
 help:
 	@echo "make reproduce   quick reproduction: sweep (experiment=$(EXPERIMENT)) -> MLflow (sqlite) -> PDF report"
 	@echo "make paper       the paper sweep (experiment=paper, hours) -> MLflow -> reports/paper.pdf; run again to resume"
+	@echo "make reference   after make paper: its report, tables, histories and speed floor -> reports/reference/"
 	@echo "make test        lint, type-check and the whole test suite in $(VENV)"
 	@echo "make test-fast   the same without tests marked slow"
 	@echo "make golden      rewrite tests/golden/histories.json (after a change meant to move numbers)"
@@ -66,6 +67,15 @@ paper: $(STAMP)
 		$(PAPER_JOBS) hydra.sweep.dir=$(ABLATION_SWEEP)
 	$(BIN)/python -m pipelines.report tracking.experiment_name=paper select.dataset=v2
 	@echo "paper: report in reports/paper.pdf; runs in mlflow.db (make ui)"
+
+# After `make paper`: its report, summary, Markdown tables and thinned histories into
+# $(REFERENCE), and the floor of the sweep as it ran against its measured wall time.
+REFERENCE ?= reports/reference
+reference: $(STAMP)
+	$(BIN)/python -m pipelines.report tracking.experiment_name=paper select.dataset=v2 \
+		output_dir=$(REFERENCE) log_to_mlflow=false
+	$(BIN)/python -m pipelines.bench.sweepfloor --experiment paper --sweep-dir $(PAPER_SWEEP) \
+		--time $(PAPER_TIME) --out $(REFERENCE)/floor.json
 
 report: $(STAMP)
 	$(BIN)/python -m pipelines.report tracking.experiment_name=$(EXPERIMENT)
