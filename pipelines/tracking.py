@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import logging
+import signal
 import subprocess
 import sys
 import time
@@ -162,7 +163,12 @@ _WRITER: tuple[MlflowClient, Retry] | None = None
 
 
 def _writer_init(uri: str, retry: Retry) -> None:
+    """The writer process ignores SIGINT and SIGTERM: a Ctrl-C (or a signal to the sweep's whole
+    process group) reaches it too, and it must not die mid-commit; its job, which turns the
+    signal into a clean stop, flushes through it and then shuts it down (``close``)."""
     global _WRITER
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
     _WRITER = (MlflowClient(tracking_uri=uri), retry)
 
 

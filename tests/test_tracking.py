@@ -258,6 +258,29 @@ def test_background_writer_stores_everything_and_reports_what_is_in_flight(
         assert steps == list(range(2500))
 
 
+def test_the_background_writer_outlives_a_ctrl_c_of_its_process_group(
+    store: tuple[MlflowClient, str, str],
+) -> None:
+    """A signal to the sweep's process group reaches the writer too: it keeps writing, the job
+    (which handles the signal) flushes through it, nothing logged is lost."""
+    client, experiment_id, _ = store
+    run_id = client.create_run(experiment_id).info.run_id
+    logger = MetricLogger(client, run_id, background=True)
+    logger.log(0, {"best_fitness": 0.0})
+    logger.flush(wait=True)
+    assert logger._pool is not None
+    (writer,) = logger._pool._processes.values()  # the one writer process
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        os.kill(writer.pid, sig)
+    time.sleep(0.5)
+    assert writer.is_alive()
+    for generation in range(1, 300):
+        logger.log(generation, {"best_fitness": float(generation)})
+    logger.close()
+    steps = sorted(m.step for m in client.get_metric_history(run_id, "best_fitness"))
+    assert steps == list(range(300))
+
+
 def _free_port() -> int:
     with socket.socket() as sock:
         sock.bind(("127.0.0.1", 0))
