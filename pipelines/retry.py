@@ -22,6 +22,12 @@ and the errors it was raised from (``__cause__``, ``__context__``) are examined:
   ``RESOURCE_EXHAUSTED``, ``DEADLINE_EXCEEDED``; also a ``RestException`` from a server).
   ``INTERNAL_ERROR`` (500) is not: it is MLflow's default code for any error, bugs included.
 
+A duplicate key is a different matter (``is_duplicate_key``): MLflow creates a data set's row by
+"look it up, insert it if missing", so two jobs logging the same new data set at one moment collide
+on the row's unique key (SQLite "UNIQUE constraint failed", PostgreSQL ``UniqueViolation``). The
+loser's transaction is rolled back whole; once more finds the row. ``tracking.log_dataset`` does
+that; no other call treats it as anything but an error.
+
 After the last attempt a ``StoreError`` names what failed, how often, and the last error, in one
 line.
 """
@@ -39,7 +45,7 @@ import sqlalchemy.exc
 import tenacity
 from mlflow.exceptions import MlflowException
 
-__all__ = ["TRANSIENT_HTTP_STATUS", "Retry", "StoreError", "is_transient"]
+__all__ = ["TRANSIENT_HTTP_STATUS", "Retry", "StoreError", "is_duplicate_key", "is_transient"]
 
 log = logging.getLogger(__name__)
 
@@ -111,6 +117,35 @@ def is_transient(exc: BaseException) -> bool:
         if verdict is not None:
             return verdict
     return any(_transient_link(error) for error in chain)
+
+
+#: How a server's database reports a duplicate key in the message a ``RestException`` carries
+#: (the error's type stays on the server): SQLite, PostgreSQL (psycopg2's class name and
+#: SQLSTATE text), MySQL, SQL Server.
+_DUPLICATE_TEXT = (
+    "unique constraint failed",
+    "uniqueviolation",
+    "duplicate key value violates unique constraint",
+    "duplicate entry",
+    "violation of primary key constraint",
+    "violation of unique key constraint",
+)
+
+
+def is_duplicate_key(exc: BaseException) -> bool:
+    """True when a store call lost an insert race: a unique or primary key already taken.
+
+    Read from the type where the error comes from a local database (``IntegrityError``
+    anywhere in the chain); a tracking server's answer (``RestException``) is a
+    ``BAD_REQUEST`` whose message names the database's violation, so its text decides."""
+    for error in _chain(exc):
+        if isinstance(error, sqlalchemy.exc.IntegrityError | sqlite3.IntegrityError):
+            return True
+        if isinstance(error, MlflowException) and error.get_http_status_code() == 400:
+            text = str(error).lower()
+            if any(marker in text for marker in _DUPLICATE_TEXT):
+                return True
+    return False
 
 
 def _one_line(exc: BaseException) -> str:

@@ -137,7 +137,7 @@ def run(cfg: DictConfig) -> str:
         commit = tracking.git_commit(CONF_DIR.parent)
         tags = job_tags(cfg, hydra_cfg, run_dir, commit, algorithm, task)
         run_id = tracking.create_run(client, experiment_id, tags, parent, as_dict(cfg), retry)
-        retry(lambda: client.log_inputs(run_id, [dataset_input(task)]), "logging the data set")
+        tracking.log_dataset(client, run_id, dataset_input(task), retry)
         loop.write_run_id(run_dir, run_id, cfg.tracking.uri)
     log.info("MLflow run %s (%s) -> %s", run_id, cfg.tracking.uri, run_dir)
     identity, legacy = run_identities(cfg)

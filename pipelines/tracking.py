@@ -34,11 +34,11 @@ from typing import Any
 
 import yaml
 from mlflow import MlflowClient
-from mlflow.entities import Metric, Param
+from mlflow.entities import DatasetInput, Metric, Param
 from mlflow.exceptions import MlflowException
 
 from eant2.parallel import process_context
-from pipelines.retry import Retry, StoreError, is_transient
+from pipelines.retry import Retry, StoreError, is_duplicate_key, is_transient
 
 __all__ = [
     "MAX_BATCH",
@@ -51,6 +51,7 @@ __all__ = [
     "flatten",
     "git_commit",
     "is_transient",
+    "log_dataset",
     "logged_steps",
     "parent_run_id",
     "prepare_store",
@@ -294,6 +295,27 @@ def git_commit(repo: Path) -> str:
     if head.returncode != 0:
         return "unknown"
     return head.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+
+
+#: How often ``log_dataset`` tries again after losing the race for a new data set's row.
+DATASET_RACE_ATTEMPTS = 3
+
+
+def log_dataset(client: MlflowClient, run_id: str, dataset: DatasetInput, retry: Retry) -> None:
+    """Log ``dataset`` as an input of the run, safe against jobs that log it at the same moment.
+
+    MLflow inserts a data set's row after looking it up, so the first jobs of a sweep in a new
+    experiment can collide on its unique key (``is_duplicate_key``). The losing call is rolled
+    back whole, and the next one finds the row and links it; a duplicate key that persists
+    after ``DATASET_RACE_ATTEMPTS`` calls is a real error and propagates."""
+    for attempt in range(1, DATASET_RACE_ATTEMPTS + 1):
+        try:
+            retry(lambda: client.log_inputs(run_id, [dataset]), "logging the data set")
+            return
+        except MlflowException as exc:
+            if attempt == DATASET_RACE_ATTEMPTS or not is_duplicate_key(exc):
+                raise
+            log.info("logging the data set: another job created its row just now; once more")
 
 
 def create_run(

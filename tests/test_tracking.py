@@ -6,6 +6,7 @@ free port itself, waits a bounded time for it and kills it at the end.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import signal
 import socket
@@ -22,8 +23,10 @@ import pytest
 import requests
 import sqlalchemy.exc
 from mlflow import MlflowClient
+from mlflow.entities import Dataset, DatasetInput
 from mlflow.exceptions import MlflowException, RestException
 from mlflow.protos.databricks_pb2 import (
+    BAD_REQUEST,
     REQUEST_LIMIT_EXCEEDED,
     RESOURCE_DOES_NOT_EXIST,
     TEMPORARILY_UNAVAILABLE,
@@ -38,7 +41,9 @@ from pipelines.tracking import (
     create_run,
     default_artifact_location,
     flatten,
+    is_duplicate_key,
     is_transient,
+    log_dataset,
     logged_steps,
     prepare_store,
 )
@@ -162,6 +167,125 @@ def test_a_refused_connection_of_a_real_client_is_transient(
     with pytest.raises(MlflowException) as raised:  # a port nobody listens on
         MlflowClient(tracking_uri=f"http://127.0.0.1:{_free_port()}").search_experiments()
     assert is_transient(raised.value)
+
+
+def _sqlite_duplicate() -> MlflowException:
+    """What MLflow's SQLAlchemy store raises when an insert hits a taken unique key (real)."""
+    db = sqlite3.connect(":memory:")
+    db.execute("CREATE TABLE datasets (name TEXT UNIQUE)")
+    db.execute("INSERT INTO datasets VALUES ('v2')")
+    try:
+        db.execute("INSERT INTO datasets VALUES ('v2')")
+    except sqlite3.IntegrityError as error:
+        wrapped = sqlalchemy.exc.IntegrityError("INSERT INTO datasets ...", {}, error)
+        return _raised_from(MlflowException(str(wrapped), error_code=BAD_REQUEST), wrapped)
+    finally:
+        db.close()
+    raise AssertionError("the insert did not collide")
+
+
+#: A PostgreSQL-backed ``mlflow server``'s answer to the same collision (as CI saw it).
+_POSTGRES_DUPLICATE = RestException(
+    {
+        "error_code": "BAD_REQUEST",
+        "message": "(psycopg2.errors.UniqueViolation) duplicate key value violates unique "
+        'constraint "dataset_pk" DETAIL: Key (experiment_id, name, digest)=(1, v2, 8d1c) exists.',
+    }
+)
+
+
+def test_a_taken_unique_key_is_a_duplicate_and_nothing_else_is(tmp_path: Path) -> None:
+    assert is_duplicate_key(_sqlite_duplicate())
+    assert is_duplicate_key(_POSTGRES_DUPLICATE)
+    assert not is_transient(_sqlite_duplicate()) and not is_transient(_POSTGRES_DUPLICATE)
+    others = [
+        RestException({"error_code": "BAD_REQUEST", "message": "Invalid metric name 'unique'"}),
+        RestException({"error_code": "INTERNAL_ERROR", "message": "duplicate key value ..."}),
+        MlflowException("Run 'abc' not found", RESOURCE_DOES_NOT_EXIST),
+        _mlflow_locked(_locked_sqlite(tmp_path)),
+    ]
+    assert not any(is_duplicate_key(error) for error in others)
+
+
+class _DatasetClient:
+    """``log_inputs`` fails with ``errors`` in turn, then records the call."""
+
+    def __init__(self, *errors: BaseException) -> None:
+        self.errors, self.calls, self.logged = list(errors), 0, []
+
+    def log_inputs(self, run_id: str, datasets: list[DatasetInput]) -> None:
+        self.calls += 1
+        if self.errors:
+            raise self.errors.pop(0)
+        self.logged.append((run_id, datasets))
+
+
+def _dataset() -> DatasetInput:
+    return DatasetInput(Dataset(name="v2", digest="8d1c", source_type="code", source="{}"))
+
+
+def test_log_dataset_tries_again_after_losing_the_race_for_the_row() -> None:
+    retry = Retry(attempts=3, base_seconds=0.0)
+    lost_once = _DatasetClient(_sqlite_duplicate(), _POSTGRES_DUPLICATE)
+    log_dataset(lost_once, "run", _dataset(), retry)  # type: ignore[arg-type]
+    assert lost_once.calls == 3 and len(lost_once.logged) == 1
+    # a transient error inside is retried by ``retry`` as everywhere else
+    busy = _DatasetClient(MlflowException("busy", TEMPORARILY_UNAVAILABLE), _POSTGRES_DUPLICATE)
+    log_dataset(busy, "run", _dataset(), retry)  # type: ignore[arg-type]
+    assert busy.calls == 3 and len(busy.logged) == 1
+
+
+def test_log_dataset_raises_other_errors_at_once_and_a_lasting_duplicate() -> None:
+    retry = Retry(attempts=3, base_seconds=0.0)
+    missing = MlflowException("Run 'run' not found", RESOURCE_DOES_NOT_EXIST)
+    client = _DatasetClient(missing)
+    with pytest.raises(MlflowException) as raised:
+        log_dataset(client, "run", _dataset(), retry)  # type: ignore[arg-type]
+    assert raised.value is missing and client.calls == 1
+    client = _DatasetClient(*[_POSTGRES_DUPLICATE] * 10)
+    with pytest.raises(RestException):
+        log_dataset(client, "run", _dataset(), retry)  # type: ignore[arg-type]
+    assert client.calls == 3 and not client.logged
+
+
+def _log_dataset_at_once(uri: str, run_id: str, barrier: Any, answers: Any) -> None:
+    """One job's first step: log the data set as soon as every job is ready."""
+    client = MlflowClient(uri)
+    barrier.wait()
+    try:
+        log_dataset(client, run_id, _dataset(), Retry(attempts=8, base_seconds=0.05))
+        answers.put("ok")
+    except Exception as error:  # reported to the test, which shows it
+        answers.put(f"{type(error).__name__}: {error}")
+
+
+@pytest.mark.slow
+def test_jobs_logging_one_new_data_set_at_once_all_succeed(tmp_path: Path) -> None:
+    """8 processes released by one barrier log the same new data set into one SQLite store.
+
+    Without ``log_dataset``'s second try, ``log_inputs`` here fails in most rounds (measured:
+    3 of 5 rounds, 2-5 of the 8 jobs) with UNIQUE constraint failed: datasets..."""
+    jobs, rounds = 8, 3
+    context = multiprocessing.get_context("spawn")
+    for round_ in range(rounds):
+        uri = f"sqlite:///{tmp_path / f'race{round_}.db'}"
+        client = MlflowClient(uri)
+        experiment_id = client.create_experiment("race")
+        run_ids = [client.create_run(experiment_id).info.run_id for _ in range(jobs)]
+        barrier, answers = context.Barrier(jobs), context.Queue()
+        workers = [
+            context.Process(target=_log_dataset_at_once, args=(uri, run_id, barrier, answers))
+            for run_id in run_ids
+        ]
+        for worker in workers:
+            worker.start()
+        results = [answers.get(timeout=300) for _ in workers]
+        for worker in workers:
+            worker.join(timeout=60)
+        assert results == ["ok"] * jobs, results
+        for run_id in run_ids:
+            (used,) = client.get_run(run_id).inputs.dataset_inputs
+            assert (used.dataset.name, used.dataset.digest) == ("v2", "8d1c")
 
 
 def test_flatten_gives_dotted_params() -> None:
