@@ -68,14 +68,18 @@ paper: $(STAMP)
 	$(BIN)/python -m pipelines.report tracking.experiment_name=paper select.dataset=v2
 	@echo "paper: report in reports/paper.pdf; runs in mlflow.db (make ui)"
 
-# After `make paper`: its report, summary, Markdown tables and thinned histories into
-# $(REFERENCE), and the floor of the sweep as it ran against its measured wall time.
+# After `make paper`: its report (pages as PNG too), summary, Markdown tables and thinned
+# histories into $(REFERENCE), the ablation's budget, the floor of the sweep as it ran against its
+# measured wall time, and the facts of $(REFERENCE)/README.md from all of these.
 REFERENCE ?= reports/reference
 reference: $(STAMP)
 	$(BIN)/python -m pipelines.report tracking.experiment_name=paper select.dataset=v2 \
-		output_dir=$(REFERENCE) log_to_mlflow=false
+		output_dir=$(REFERENCE) log_to_mlflow=false figures=true
+	$(BIN)/python -m pipelines.budget --json > $(REFERENCE)/budget.json
 	$(BIN)/python -m pipelines.bench.sweepfloor --experiment paper --sweep-dir $(PAPER_SWEEP) \
 		--time $(PAPER_TIME) --out $(REFERENCE)/floor.json
+	$(BIN)/python -m pipelines.report.reference $(REFERENCE) --time $(PAPER_TIME) \
+		--ablation-time $(ABLATION_TIME)
 
 report: $(STAMP)
 	$(BIN)/python -m pipelines.report tracking.experiment_name=$(EXPERIMENT)

@@ -19,7 +19,8 @@ select:
                        # report never pools two data sets: with runs of several, name one here
 
 output_dir: reports    # -> <output_dir>/<experiment>.pdf, .csv, .json
-log_to_mlflow: true    # log the three files to the parent run(s) under report/
+log_to_mlflow: true    # log the six files to the parent run(s) under report/
+figures: false         # also every page but the title as PNG: <output_dir>/<experiment>.figures/
 
 plot:
   max_points: 1500           # longer curves are drawn at this many generations

@@ -181,9 +181,19 @@ def test_scores_are_cached_per_run_and_keyed(
 
 
 def test_the_pdf_gains_the_pages(store: tuple[str, Path], tmp_path: Path) -> None:
-    settings = report.Settings(store[0], Selection("smoke"), tmp_path, False, PlotSettings())
+    settings = report.Settings(
+        store[0], Selection("smoke"), tmp_path, False, PlotSettings(), figures=True
+    )
     _, outputs = report.build_report(settings)
-    titles = json.loads(outputs.json.read_text())["pages"]
+    document = json.loads(outputs.json.read_text())
+    titles = document["pages"]
+    # the page's findings, in words, reach the summary and its Markdown too
+    assert document["findings"] and all(isinstance(f, str) for f in document["findings"])
+    assert all(f"- {finding}" in outputs.markdown.read_text() for finding in document["findings"])
+    # every page but the title as PNG, numbered as in the PDF
+    pngs = sorted((tmp_path / "smoke.figures").iterdir())
+    assert [int(p.name[:2]) for p in pngs] == list(range(2, len(titles) + 1))
+    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
     assert titles[-2:] == [beyond.TITLE, beyond.NEAT_TITLE]
     assert beyond.TITLE not in titles[:-2] and len(titles) == 11  # title + 5 + 3 compare + 2
     pdf = outputs.pdf.read_bytes()

@@ -46,6 +46,7 @@ class ReportConfig:
     select: SelectConfig = dataclasses.field(default_factory=SelectConfig)
     output_dir: str = "reports"
     log_to_mlflow: bool = True
+    figures: bool = False
     plot: PlotConfig = dataclasses.field(default_factory=PlotConfig)
 
 
@@ -68,6 +69,7 @@ def settings(cfg: DictConfig) -> Settings:
         Path(cfg.output_dir),
         bool(cfg.log_to_mlflow),
         PlotSettings(cfg.plot.max_points, cfg.plot.log_generations_above),
+        bool(cfg.figures),
     )
 
 

@@ -218,12 +218,12 @@ def neat_page(beyond: Beyond, per_run: pd.DataFrame) -> tuple[str, Figure] | Non
 
 def pages(
     client: MlflowClient, data: ExperimentData, per_run: pd.DataFrame
-) -> list[tuple[str, Figure]]:
+) -> tuple[list[tuple[str, Figure]], list[str]]:
     """The report's pages of this module: (title, figure) of "Beyond the paper" and, if a run
-    logged one, the best NEAT network."""
+    logged one, the best NEAT network; and the page's findings in words (for the summary)."""
     beyond = collect(client, data.dataset, data.dataset_sha256, per_run)
     found = [(TITLE, figure(beyond))]
     neat = neat_page(beyond, per_run)
     if neat is not None:
         found.append(neat)
-    return found
+    return found, findings(beyond)

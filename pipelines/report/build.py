@@ -8,7 +8,9 @@ numbers beside ours, ``pipelines.report.compare``) and ``<experiment>.history.cs
 run's history, NEAT's thinned: ``pipelines.report.export``) and ``<experiment>.md`` (the
 summary's numbers as Markdown: ``pipelines.report.markdown``) into ``output_dir``, named after
 the experiment. The six files are logged to the parent run(s) of the selected runs under
-``report/``.
+``report/``. With ``figures`` set, every page but the title is also a PNG in
+``<output_dir>/<experiment>.figures/`` (``NN-<title>.png``, NN its page number), e.g. for a
+README; those stay local.
 
 Pages: title; Fig. 3 (skipped if no method has more than one generation); fitness against
 compute; training vs test fitness; summary table; the three comparison pages (published
@@ -62,6 +64,7 @@ class Settings:
     output_dir: Path
     log_to_mlflow: bool
     plot: PlotSettings
+    figures: bool = False  # also every page but the title as PNG (module docstring)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,6 +85,7 @@ class Contents:
     pages: tuple[Page, ...]
     compare: compare.Tables  # the comparison pages' tables (pipelines.report.compare)
     histories: pd.DataFrame  # every run's thinned history (pipelines.report.export)
+    findings: tuple[str, ...] = ()  # what the page "Beyond the paper" shows, in words
 
 
 def assemble(client: MlflowClient, data: ExperimentData, plot: PlotSettings) -> Contents:
@@ -114,7 +118,8 @@ def assemble(client: MlflowClient, data: ExperimentData, plot: PlotSettings) -> 
             notes.append(f"Network page omitted: no selected run logged {GENOME_ARTIFACT}.")
         else:
             pages.append(network)
-        pages += [Page(title, figure) for title, figure in beyond.pages(client, data, per_run)]
+        beyond_pages, findings = beyond.pages(client, data, per_run)
+        pages += [Page(title, figure) for title, figure in beyond_pages]
         meta = Meta(
             data.selection.experiment_name,
             data.experiment_id,
@@ -131,7 +136,15 @@ def assemble(client: MlflowClient, data: ExperimentData, plot: PlotSettings) -> 
     pages.insert(0, Page("title", cover))
     histories = export.history_table(per_run, data.history)
     return Contents(
-        meta, per_run, per_algorithm, comparison, tuple(references), tuple(pages), tables, histories
+        meta,
+        per_run,
+        per_algorithm,
+        comparison,
+        tuple(references),
+        tuple(pages),
+        tables,
+        histories,
+        tuple(findings),
     )
 
 
@@ -232,6 +245,7 @@ def summary_document(contents: Contents) -> dict[str, Any]:
             "parent_run_ids": list(meta.parent_run_ids),
             "dataset": {"name": meta.dataset, "sha256": meta.dataset_sha256},
             "pages": [p.title for p in contents.pages],
+            "findings": list(contents.findings),
             "references": [dataclasses.asdict(r) for r in contents.references],
             "algorithms": summary.records(contents.per_algorithm),
             "paper": summary.records(contents.comparison),
@@ -244,6 +258,36 @@ def summary_document(contents: Contents) -> dict[str, Any]:
             ),
         }
     )
+
+
+#: Resolution of the PNG pages: a whole page at 80 dpi is ~880 px wide, legible on a screen.
+FIGURE_DPI = 80
+
+
+def figure_paths(contents: Contents, outputs: Outputs) -> dict[int, Path]:
+    """Page number (1 = title) -> its PNG file, for every page but the title."""
+    folder = outputs.pdf.with_name(f"{outputs.pdf.stem}.figures")
+    paths = {}
+    for number, page in enumerate(contents.pages, start=1):
+        if number > 1:
+            slug = re.sub(r"[^a-z0-9]+", "-", page.title.lower()).strip("-")
+            paths[number] = folder / f"{number:02d}-{slug}.png"
+    return paths
+
+
+def write_figures(contents: Contents, outputs: Outputs) -> list[Path]:
+    """Every page but the title as PNG (``figure_paths``); the folder holds nothing else."""
+    paths = figure_paths(contents, outputs)
+    folder = outputs.pdf.with_name(f"{outputs.pdf.stem}.figures")
+    try:
+        folder.mkdir(exist_ok=True)
+        for stale in folder.glob("*.png"):  # pages of an earlier report that may be gone now
+            stale.unlink()
+        for number, path in paths.items():
+            contents.pages[number - 1].figure.savefig(path, dpi=FIGURE_DPI)
+    except OSError as error:
+        raise ReportError(f"output_dir={str(folder.parent)!r}: cannot write ({error})") from None
+    return list(paths.values())
 
 
 def publish(client: MlflowClient, contents: Contents, outputs: Outputs) -> list[str]:
@@ -261,6 +305,7 @@ def build_report(settings: Settings) -> tuple[Contents, Outputs]:
     data = load_experiment(client, settings.selection)
     contents = assemble(client, data, settings.plot)
     write(contents, outputs)
+    pngs = write_figures(contents, outputs) if settings.figures else []
     counts = contents.per_run["algorithm"].value_counts()
     runs = ", ".join(f"{summary.label(a)} {counts[a]}" for a in summary.order(counts.index))
     n = len(contents.per_run)
@@ -269,6 +314,8 @@ def build_report(settings: Settings) -> tuple[Contents, Outputs]:
         f"report: wrote {outputs.pdf} ({len(contents.pages)} pages), {outputs.csv}, "
         f"{outputs.json}, {outputs.compare}, {outputs.history}, {outputs.markdown}"
     )
+    if pngs:
+        print(f"report: wrote {len(pngs)} pages as PNG into {pngs[0].parent}")
     if settings.log_to_mlflow:
         logged = publish(client, contents, outputs)
         print(

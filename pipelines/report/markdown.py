@@ -108,6 +108,14 @@ def _budgets(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     return _table(header, body)
 
 
+def _findings(sentences: Sequence[str]) -> list[str]:
+    """The page "Beyond the paper" in words (a summary without that page: nothing)."""
+    if not sentences:
+        return []
+    heading = "### What the runs show beyond the paper (computed from the numbers)"
+    return [heading, "", *(f"- {sentence}" for sentence in sentences), ""]
+
+
 def summary_markdown(document: Mapping[str, Any]) -> str:
     """The summary JSON of a report (``build.summary_document``) as Markdown (module doc)."""
     dataset = document.get("dataset", {})
@@ -133,6 +141,7 @@ def summary_markdown(document: Mapping[str, Any]) -> str:
         "",
         *_budgets(compare.get("budgets", [])),
         "",
+        *_findings(document.get("findings", [])),
         "### Where we depart from the papers",
         "",
         *(
