@@ -16,8 +16,14 @@ from types import FrameType
 from typing import Any
 
 
-class Interrupted(Exception):
-    """SIGTERM (or SIGINT) arrived; ``signum`` says which."""
+class Interrupted(BaseException):
+    """SIGTERM (or SIGINT) arrived; ``signum`` says which.
+
+    A ``BaseException``, as ``KeyboardInterrupt`` is: a signal is not an error, and code that
+    handles errors (``except Exception``: an executor wrapping a job's error in ``JobError``, a
+    retry) must let it through to the loop, which saves and marks the run KILLED. As an
+    ``Exception`` it was wrapped by EANT2's serial executor, and a stopped EANT2 run ended
+    FAILED without a last save while its sweep went on."""
 
     def __init__(self, signum: int) -> None:
         super().__init__(signal.Signals(signum).name)

@@ -111,6 +111,27 @@ def test_a_job_exception_fails_at_once_naming_the_job(kind: str) -> None:
         executor.close()
 
 
+def interrupted_on_two(context: object, job: int) -> int:
+    from pipelines.signals import Interrupted
+
+    if job == 2:  # what the run's signal handler raises in this process's main thread
+        raise Interrupted(signal.SIGINT)
+    return job
+
+
+def test_a_signal_passes_the_serial_executor_unwrapped() -> None:
+    """A stop is not a job's error: it reaches the run loop, which saves and ends KILLED.
+
+    The paper sweep found it: wrapped in JobError, a stopped EANT2 run ended FAILED."""
+    from pipelines.signals import Interrupted
+
+    assert not issubclass(Interrupted, Exception)  # no ``except Exception`` catches it
+    executor = make_executor("serial", interrupted_on_two, None)
+    with pytest.raises(Interrupted) as raised:
+        executor.map([0, 1, 2, 3])
+    assert raised.value.signum == signal.SIGINT
+
+
 def test_a_timeout_raised_by_the_job_itself_is_its_error_not_a_hang() -> None:
     executor = ProcessExecutor(
         time_out_on_three, None, n_workers=2, job_timeout=30.0, describe=lambda j: f"job {j}"
