@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 from mlflow import MlflowClient
 from mlflow.entities import Run
-from pipeline_toy import run_cli, toy_command
+from pipeline_toy import ROOT, run_cli, toy_command
 
 from eant2.protocol import METRIC_NAMES
 from eant2.tasks.summary import summarize
@@ -145,6 +145,49 @@ def test_an_interrupted_sweep_ends_its_parent_killed(tmp_path: Path) -> None:
     (parent,) = [r for r in runs if "mlflow.parentRunId" not in r.data.tags]
     assert parent.info.status == "KILLED"
     assert [r.info.status for r in runs if r != parent] == ["KILLED"]  # seed 1 never started
+
+
+@pytest.mark.slow
+def test_a_stopped_eant2_run_ends_killed_and_resumes_to_the_end(tmp_path: Path) -> None:
+    """Ctrl-C during an EANT2 generation, whose CMA-ES jobs run in the serial executor (as in
+    ``make paper``): the signal passes the executor, the run saves, ends KILLED with exit code
+    130, and ``resume=true`` finishes it. The toy algorithm has no executor in between; this
+    test is the one that a stop swallowed as a job's error (run FAILED, no last save) fails."""
+    run_dir = tmp_path / "out"
+    common = [
+        *("experiment=smoke", "algorithm=eant2", "algorithm.executor=serial"),
+        *("algorithm.generations=6", "algorithm.cma_max_iterations=500"),
+        f"hydra.run.dir={run_dir}",
+    ]
+    env = os.environ | {"PYTHONPATH": str(ROOT)}
+    env.pop("HYDRA_FULL_ERROR", None)
+    argv = [sys.executable, "-m", "pipelines.run", *common]
+    process = subprocess.Popen(
+        argv, cwd=tmp_path, env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT
+    )
+    _wait_for_checkpoint(run_dir, 2, process)
+    time.sleep(0.2)  # inside a generation's CMA-ES runs
+    process.send_signal(signal.SIGINT)
+    output, _ = process.communicate(timeout=60)
+    assert process.returncode == 128 + signal.SIGINT, output[-3000:]
+    assert "interrupted by SIGINT: run saved and marked KILLED" in output
+    client = _client(tmp_path)
+    (run,) = _runs(client)
+    assert run.info.status == "KILLED"
+    from eant2.checkpoint import read_header
+
+    saved = read_header(run_dir / "checkpoint.ckpt").meta["next_generation"]
+    assert 2 <= saved < 7  # the last save holds every finished generation, none twice
+    logged = [s for s, _ in _history(client, run.info.run_id, "best_fitness")]
+    assert logged == list(range(len(logged))) and len(logged) >= 2
+
+    resumed = subprocess.run(
+        [*argv, "resume=true"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300
+    )
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    (run,) = _runs(client)  # the same MLflow run, continued
+    assert run.info.status == "FINISHED"
+    _assert_complete(client, run, 6)
 
 
 def _wait_for_checkpoint(run_dir: Path, generation: int, process: subprocess.Popen[str]) -> None:
