@@ -26,6 +26,7 @@ from threadpoolctl import threadpool_limits
 from eant2.checkpoint import CheckpointError, fingerprint
 from eant2.protocol import Task
 from pipelines import callbacks, cli
+from pipelines.allocator import retain_freed_memory
 from pipelines.config import (
     CONF_DIR,
     ConfigError,
@@ -154,6 +155,7 @@ def run(cfg: DictConfig) -> str:
         background_writer=background_writer(cfg),
         first_generation=first_generation(algorithm),
     )
+    retain_freed_memory()  # NEAT's evaluator: no page faults on its per-generation arrays
     with threadpool_limits(limits=1):
         state = loop.loop(job, algorithm, task, client, run_id, retry, resume=resume)
     hook = getattr(algorithm, "controller_artifact", None)  # optional: {file name: JSON-able}

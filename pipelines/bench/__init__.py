@@ -10,6 +10,7 @@ SECTIONS: tuple[str, ...] = (
     "kernel",
     "eant2",
     "neat",
+    "allocator",
     "tracking",
     "report",
     "floor",

@@ -14,6 +14,7 @@ from typing import Any
 
 from threadpoolctl import threadpool_limits
 
+from pipelines.allocator import retain_freed_memory
 from pipelines.bench import SECTIONS
 
 
@@ -24,8 +25,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", nargs="*", choices=SECTIONS, help="run only these sections")
     args = parser.parse_args(argv)
 
+    # as every pipeline job runs (pipelines.run); the section "allocator" measures both settings
+    retained = retain_freed_memory()
     figures: dict[str, Any] = {
-        "machine": {"python": platform.python_version(), "platform": platform.platform()},
+        "machine": {
+            "python": platform.python_version(),
+            "platform": platform.platform(),
+            "retain_freed_memory": retained,
+        },
         "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
     }
     for name in args.only or SECTIONS:
