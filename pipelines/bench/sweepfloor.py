@@ -11,9 +11,11 @@ known, so this costs the libraries' work at the sizes the sweep really had:
 - neat-python: for every NEAT run, its ``generations`` x the CPU time of one generation of
   neat-python *as shipped* (``DefaultGenome``, ``DefaultSpeciesSet``; zero-cost fitness) on that
   run's final population, loaded from its checkpoint in the sweep folder. The populations only
-  grow (no deletions in the paper's NEAT settings), so this overstates the floor a little where
-  they grew during the run (population 30: 13 to ~19 genes); at population 150 they stop
-  growing within ~2,000 generations.
+  grow (no deletions in the paper's NEAT settings), so this overstates the floor where they
+  grew during the run: population 30 from 13 to ~19 genes; population 150 mostly to 15-18 genes
+  within 20,000 generations, but one seed of the paper sweep (seed 0) kept growing to ~27
+  (``mean_size``; 55 connections a genome at the end, neat-python 42.7 ms a generation there
+  against 12.3 ms on seed 1's final population).
 
 The floor is that CPU time over the machine's 2 cores; the wall time is the sweep's own
 (``pipelines.sweeptime``: every stretch, end to end). The ratio is wall over floor (goal 1.25).
