@@ -68,6 +68,18 @@ def sleep_job(context: float, job: int) -> int:
     return job * job
 
 
+def gated_job(folder: str, job: int) -> int:
+    """Job 0 leaves ``started-<its worker's pid>`` in ``folder`` and waits there until the file
+    ``release`` exists (at most 60 s): a worker that is certainly in the middle of a job."""
+    if job == 0:
+        root = Path(folder)
+        (root / f"started-{os.getpid()}").touch()
+        deadline = time.monotonic() + 60
+        while not (root / "release").exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+    return job * job
+
+
 CONTEXT = {"scale": 3, "offset": 1}
 
 
@@ -189,18 +201,23 @@ def test_a_worker_that_dies_once_is_retried(tmp_path: Path) -> None:
     assert executor.restarts == 1 and (tmp_path / "died").exists()
 
 
-def test_a_worker_killed_from_outside_mid_job_is_replaced() -> None:
-    executor = ProcessExecutor(sleep_job, 0.2, n_workers=2, max_retries=2)
+def test_a_worker_killed_from_outside_mid_job_is_replaced(tmp_path: Path) -> None:
+    # the worker is killed while it holds job 0 (not while it starts up, which a loaded
+    # machine makes slow: pebble replaces an idle worker silently, and nothing is lost)
+    executor = ProcessExecutor(gated_job, str(tmp_path), n_workers=2, max_retries=2)
     jobs = list(range(10))
     results: list[Any] = []
     runner = threading.Thread(target=lambda: results.append(executor.map(jobs)))
     try:
         runner.start()
-        deadline = time.monotonic() + 30
-        while len(executor.worker_pids()) < 2 and time.monotonic() < deadline:
+        deadline = time.monotonic() + 60
+        while not (started := list(tmp_path.glob("started-*"))) and time.monotonic() < deadline:
             time.sleep(0.01)
-        time.sleep(0.5)  # the workers are busy with their first jobs by now
-        os.kill(executor.worker_pids()[0], signal.SIGKILL)
+        (marker,) = started
+        pid = int(marker.name.removeprefix("started-"))
+        assert pid in executor.worker_pids()
+        os.kill(pid, signal.SIGKILL)
+        (tmp_path / "release").touch()  # for job 0's second attempt
         runner.join(timeout=60)
     finally:
         executor.close()
