@@ -136,12 +136,13 @@ def _table(ax: Axes, header: Sequence[str], rows: list[list[str]]) -> None:
         fontsize=10,
     )
     table = ax.table(cellText=rows, colLabels=list(header), loc="upper left", cellLoc="left")
+    table.set_in_layout(False)  # sized by its columns, not by shrinking the panels above
     table.auto_set_font_size(False)
-    table.set_fontsize(8)
+    table.set_fontsize(7.5)
     table.auto_set_column_width(list(range(len(header))))
     for (row, _), cell in table.get_celld().items():
         cell.set_edgecolor("0.8")
-        cell.set_height(cell.get_height() * (2.6 if row == 0 else 1.3))
+        cell.set_height(cell.get_height() * (2.2 if row == 0 else 1.0))
         if row == 0:
             cell.set_facecolor("#e8e8f0")
             cell.set_text_props(fontweight="bold")
@@ -169,14 +170,16 @@ def figure(beyond: Beyond) -> Figure:
     if beyond.closed_loop.empty:
         return message_figure(TITLE, "\n".join(textwrap.fill(n, 110) for n in notes))
     fig = Figure(figsize=PAGE, layout="constrained")
-    grid = fig.add_gridspec(4, 2, height_ratios=[0.15, 3.0, 1.5, 1.0])
+    grid = fig.add_gridspec(4, 2, height_ratios=[0.3, 2.2, 1.9, 2.6])
     panels = [fig.add_subplot(grid[1, column]) for column in range(len(DAMPINGS))]
     for ax, damping in zip(panels, DAMPINGS, strict=True):
         _loop_panel(ax, beyond.closed_loop, damping)
     legend = fig.add_subplot(grid[0, :])  # a row of its own: never over a curve or the title
     legend.set_axis_off()
     handles, labels = panels[0].get_legend_handles_labels()
-    legend.legend(handles, labels, loc="center", ncols=len(labels), fontsize=8.5, frameon=False)
+    # at most 4 a row: seven methods in one row are wider than the page
+    ncols = min(len(labels), 4)
+    legend.legend(handles, labels, loc="center", ncols=ncols, fontsize=8.5, frameon=False)
     _table(fig.add_subplot(grid[2, :]), *_table_rows(beyond))
     text = fig.add_subplot(grid[3, :])
     text.set_axis_off()
@@ -188,11 +191,15 @@ def figure(beyond: Beyond) -> Figure:
         "start poses of v2. Converged: within 0.01 mm RMS image error."
     )
     shown = findings(beyond)
-    lines = [textwrap.fill(how, 190), *(textwrap.fill(n, 190) for n in notes)]
+    width = 185  # characters of 6.5 pt that fit the page's width
+    lines = [textwrap.fill(how, width), *(textwrap.fill(n, width) for n in notes)]
     if shown:
         lines += ["", "What the runs show (computed from the numbers above):"]
-        lines += [textwrap.fill(f"- {line}", 190, subsequent_indent="  ") for line in shown]
-    text.text(0, 1, "\n".join(lines), va="top", ha="left", fontsize=7.5, transform=text.transAxes)
+        lines += [textwrap.fill(f"- {line}", width, subsequent_indent="  ") for line in shown]
+    words = text.text(
+        0, 1, "\n".join(lines), va="top", ha="left", fontsize=6.5, transform=text.transAxes
+    )
+    words.set_in_layout(False)
     fig.suptitle(TITLE, fontsize=14)
     return fig
 
