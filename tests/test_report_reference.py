@@ -29,6 +29,14 @@ FLOOR = {
     "ratio": 1.2,
     "goal_ratio": 1.25,
     "library_cpu_h_by_group": {"neat:pop150": 4.0, "eant2:paper-rule": 1.1},
+    "side_by_side": {
+        "blocks": 3,
+        "library_cpu_h": 6.1,
+        "ours_cpu_h": 4.88,
+        "cpu_ratio": 0.8,
+        "scheduling": 1.02,
+        "ratio": 0.816,
+    },
 }
 BENCH = {"floor": {"n_weights": 83, "floor_h": 3.04, "predicted_wall_h": 3.43, "ratio": 1.13}}
 BUDGET = {
@@ -102,6 +110,8 @@ def test_the_facts_come_from_the_files(folder: Path) -> None:
     assert "floor of **3.05 h**" in text and "**ratio 1.20**, which meets the goal of 1.25" in text
     assert "eant2:paper-rule 1.10, neat:pop150 4.00" in text
     assert "floor 3.04 h, sweep 3.43 h, ratio 1.13" in text
+    assert "in 3 alternating blocks" in text and "needs 4.88 CPU hours" in text
+    assert "(0.80 x)" in text and "1.02 x its jobs'" in text and "**ratio 0.82**" in text
     assert "algorithm.max_evaluations=123456 algorithm.hidden=6" in text
     assert "k = 6 hidden neurons, 87 genes" in text
     # each PNG under its page title, linked relative to the README

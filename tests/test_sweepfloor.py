@@ -38,7 +38,7 @@ def test_floor_of_a_smoke_sweep(tmp_path: Path) -> None:
         [
             *(sys.executable, "-m", "pipelines.bench.sweepfloor", "--experiment", "smoke"),
             *("--uri", f"sqlite:///{tmp_path / 'mlflow.db'}", "--sweep-dir", "sweep"),
-            *("--time", "t.json", "--iterations", "5", "--out", "floor.json"),
+            *("--time", "t.json", "--iterations", "5", "--blocks", "2", "--out", "floor.json"),
         ],
         cwd=tmp_path,
         env=env,
@@ -55,3 +55,11 @@ def test_floor_of_a_smoke_sweep(tmp_path: Path) -> None:
     assert figures["wall_h"] > 0 and figures["sweep_time"]["segments"] == 1
     assert figures["ratio"] == pytest.approx(figures["wall_h"] / figures["floor_h"])
     assert "ratio" in costed.stderr and "goal <= 1.25" in costed.stderr
+    side = figures["side_by_side"]  # ours beside the libraries, at one speed of the machine
+    assert side["library_cpu_h"] == pytest.approx(figures["library_cpu_h"])
+    assert side["ours_cpu_h"] > 0 and side["jobs_wall_h"] > 0 and side["scheduling"] > 0
+    assert side["cpu_ratio"] == pytest.approx(side["ours_cpu_h"] / side["library_cpu_h"])
+    assert side["ratio"] == pytest.approx(side["cpu_ratio"] * side["scheduling"])
+    assert side["ours_cpu_h_by_group"].keys() == figures["library_cpu_h_by_group"].keys()
+    assert sum(side["ours_cpu_h_by_group"].values()) == pytest.approx(side["ours_cpu_h"])
+    assert "side by side" in costed.stderr

@@ -123,6 +123,16 @@ def floor_lines(floor: Mapping[str, Any], bench: Mapping[str, Any] | None) -> li
         )
         + ".",
     ]
+    side = floor.get("side_by_side")
+    if side:
+        lines.append(
+            f"- **Side by side** (the same sizes, ours and the libraries' in {side['blocks']} "
+            f"alternating blocks, so the machine's drift in speed cancels): our code needs "
+            f"{side['ours_cpu_h']:.2f} CPU hours where the libraries alone need "
+            f"{side['library_cpu_h']:.2f} ({side['cpu_ratio']:.2f} x); the sweep's wall time is "
+            f"{side['scheduling']:.2f} x its jobs' own wall times shared by 2 cores; together "
+            f"**ratio {side['ratio']:.2f}**, against the goal of {floor['goal_ratio']:g}."
+        )
     predicted = (bench or {}).get("floor")
     if predicted:
         lines.append(
