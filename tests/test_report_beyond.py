@@ -22,7 +22,7 @@ import pytest
 from mlflow import MlflowClient
 
 from eant2 import evaluate
-from pipelines.report import beyond, beyond_data
+from pipelines.report import beyond, beyond_data, cmapage
 from pipelines.report import build as report
 from pipelines.report.curves import PlotSettings
 from pipelines.report.data import Selection, load_experiment, open_client
@@ -195,7 +195,8 @@ def test_the_pdf_gains_the_pages(store: tuple[str, Path], tmp_path: Path) -> Non
     assert [int(p.name[:2]) for p in pngs] == list(range(2, len(titles) + 1))
     assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
     assert titles[-2:] == [beyond.TITLE, beyond.NEAT_TITLE]
-    assert beyond.TITLE not in titles[:-2] and len(titles) == 11  # title + 5 + 3 compare + 2
+    assert cmapage.TITLE in titles  # the smoke runs include EANT2
+    assert beyond.TITLE not in titles[:-2] and len(titles) == 12  # title + 5 + 3 compare + CMA + 2
     pdf = outputs.pdf.read_bytes()
     assert len(re.findall(rb"/Type\s*/Page\b(?!s)", pdf)) == len(titles)
     if shutil.which("pdftotext"):  # poppler: the page's title is text on that page

@@ -38,7 +38,7 @@ from mlflow.exceptions import MlflowException
 
 from eant2.genome import Genome
 from pipelines.config import CONF_DIR
-from pipelines.report import beyond, compare, comparepage, export, markdown, summary
+from pipelines.report import beyond, cmapage, compare, comparepage, export, markdown, summary
 from pipelines.report.curves import Curves, PlotSettings, style
 from pipelines.report.data import (
     ExperimentData,
@@ -118,6 +118,9 @@ def assemble(client: MlflowClient, data: ExperimentData, plot: PlotSettings) -> 
             notes.append(f"Network page omitted: no selected run logged {GENOME_ARTIFACT}.")
         else:
             pages.append(network)
+        cma = cmapage.page(client, per_run)
+        if cma is not None:
+            pages.append(Page(*cma))
         beyond_pages, findings = beyond.pages(client, data, per_run)
         pages += [Page(title, figure) for title, figure in beyond_pages]
         meta = Meta(
