@@ -66,11 +66,6 @@ POINTS: tuple[int, ...] = (10, 20, 30, 40, 50, 60, 70, 80, 90, 100, 120)
 CORES = 2
 
 
-def pycma_curve(points: Sequence[int], iterations: int) -> dict[int, float]:
-    """CPU ms of one pycma iteration at each ``n`` of ``points`` (``floor.pycma_ms``)."""
-    return {n: pycma_ms(n, iterations) for n in points}
-
-
 def cma_curves(
     task: Any, points: Sequence[int], iterations: int, blocks: int
 ) -> tuple[dict[int, float], dict[int, float]]:
@@ -117,20 +112,14 @@ def pycma_seconds(iterations: np.ndarray, weights: np.ndarray, curve: Mapping[in
     return float(np.sum(iterations[ok] * np.interp(weights[ok], ns, ms)) / 1e3)
 
 
-def _run_ids(sweep_dir: Path) -> set[str]:
-    """The MLflow run ids of the sweep's job folders (another sweep's runs may share the
-    experiment: the ablation's do)."""
-    found = (read_run_id(p) for p in sweep_dir.iterdir() if p.is_dir())
-    return {run_id for run_id in found if run_id is not None}
-
-
-def _checkpoints(sweep_dir: Path) -> dict[str, Path]:
-    """MLflow run id -> checkpoint file, for every job folder of the sweep that has both."""
+def _job_folders(sweep_dir: Path) -> dict[str, Path]:
+    """MLflow run id -> job folder, for every job folder of the sweep that holds a run (another
+    sweep's runs may share the experiment: the ablation's do)."""
     found = {}
     for folder in sorted(p for p in sweep_dir.iterdir() if p.is_dir()):
         run_id = read_run_id(folder)
-        if run_id is not None and (folder / CHECKPOINT).is_file():
-            found[run_id] = folder / CHECKPOINT
+        if run_id is not None:
+            found[run_id] = folder
     return found
 
 
@@ -159,7 +148,8 @@ def measure(
                 "ours_s": pycma_seconds(its, weights, ours_curve),
             }
         )
-    checkpoints = _checkpoints(sweep_dir)
+    folders = _job_folders(sweep_dir)
+    checkpoints = {r: f / CHECKPOINT for r, f in folders.items() if (f / CHECKPOINT).is_file()}
     classes = checkpoint_classes(load_methods(), "neat", task)
     neat_runs = runs[runs["method"] == "neat"]
     stock_ms: dict[str, float] = {}
@@ -191,7 +181,7 @@ def measure(
     ours_s = sum(r["ours_s"] for r in per_run)
     jobs_s = sum(
         float(client.get_run(run_id).data.metrics.get("wall_time_s", 0.0))
-        for run_id in set(runs["run_id"]) & _run_ids(sweep_dir)
+        for run_id in set(runs["run_id"]) & set(folders)
     )
     scheduling = wall_s / (jobs_s / CORES) if jobs_s else float("nan")
     side_by_side = {
