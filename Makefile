@@ -30,13 +30,15 @@ help:
 # editable without dependencies and without build isolation: its build backend is in the lock too.
 # pip installs uv (pinned by hash in requirements/tools.txt) into the environment, and uv installs
 # the lock: the same files, checked against the same hashes, in about a tenth of pip's time
-# (parallel downloads, no byte-compiling of packages the suite never imports).
+# (parallel downloads). uv byte-compiles what it installs (--compile-bytecode, as pip does): where
+# PYTHONDONTWRITEBYTECODE is set, a venv without .pyc files compiles MLflow, pandas and SciPy
+# from source in every new process, which doubles the start of each command the tests run.
 LOCK := requirements/lock.txt
 $(STAMP): $(LOCK) pyproject.toml requirements/tools.txt
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "make: $(PYTHON) is Python %d.%d; this project needs 3.11 or newer (PYTHON=python3.11 make ...)" % sys.version_info[:2])'
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --require-hashes --no-deps -r requirements/tools.txt
-	$(BIN)/uv pip install --quiet --python $(BIN)/python --require-hashes --no-deps -r $(LOCK)
+	$(BIN)/uv pip install --quiet --python $(BIN)/python --require-hashes --no-deps --compile-bytecode -r $(LOCK)
 	$(BIN)/uv pip install --quiet --python $(BIN)/python --no-deps --no-build-isolation -e .
 	$(BIN)/python -m pip check
 	touch $(STAMP)
