@@ -10,11 +10,12 @@ Two paths compute the task fitness, with equal values bit for bit (``eant2.tasks
 ``ACTIVE`` holds the name in use; it is read from the environment variable ``EANT2_TASK_KERNEL``
 (``numba`` or ``numpy``; unset: ``DEFAULT``) when this module is imported, so worker processes
 inherit it; tests and benchmarks may assign ``kernel.ACTIVE`` directly. numba itself is
-imported on the first fused call only (a fresh process pays about 0.6 s to load the cached
-kernel, once; the first compile on a machine takes a few seconds).
+imported on the first fused call only, so a process that never evaluates never loads the
+compiled kernel (numba's cache on disk; the first call on a machine compiles it).
 
-``DEFAULT`` is ``numba`` because it is a real win, measured side by side: about 6x less time per
-fitness evaluation at batches of 17 and 150 (the rule: at least ``pipelines.bench.kernel.WIN``).
+``DEFAULT`` is ``numba`` because ``make bench`` (section ``kernel``) measures it faster by at
+least ``pipelines.bench.kernel.WIN`` at the population sizes EANT2 and NEAT use; the figures are
+in ``reports/bench.json``.
 """
 
 from __future__ import annotations
