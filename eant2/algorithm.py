@@ -66,13 +66,13 @@ import numpy as np
 
 from eant2.cmaes import ENGINES, MAX_ITERATIONS, STD_TOL, CMAESResult, CMAESSettings
 from eant2.episodic import SOLVED, EpisodicTask
+from eant2.executors import EXECUTORS, Executor, make_executor
 from eant2.exploitation import OptimiseJob, keep_better, make_jobs, optimise
 from eant2.exploration import ancestry_of, initial_rng, mutation_rng, spawn_children
 from eant2.genes import ACTIVATIONS
 from eant2.genome import Genome, minimal
 from eant2.mutation import OPERATOR_NAMES, MutationParams
 from eant2.network import Network, compile
-from eant2.parallel import EXECUTORS, Executor, make_executor
 from eant2.protocol import ALGORITHMS, FloatArray, Metrics, Task
 from eant2.selection import SIMILARITY_RULES, Individual, select
 

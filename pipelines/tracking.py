@@ -37,7 +37,7 @@ from mlflow import MlflowClient
 from mlflow.entities import DatasetInput, Metric, Param
 from mlflow.exceptions import MlflowException
 
-from eant2.parallel import process_context
+from eant2.executors import process_context
 from pipelines.retry import Retry, StoreError, is_duplicate_key, is_transient
 
 __all__ = [

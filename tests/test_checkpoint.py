@@ -231,7 +231,7 @@ def _all_declared_classes() -> tuple[type, ...]:
 
 @pytest.mark.parametrize(
     "target",
-    ["eant2.parallel.RayExecutor", "neat.config.Config", "_Recorder", "os.system", "eval"],
+    ["eant2.executors.RayExecutor", "neat.config.Config", "_Recorder", "os.system", "eval"],
 )
 def test_any_other_class_is_refused_and_nothing_is_constructed(
     target: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
@@ -241,12 +241,12 @@ def test_any_other_class_is_refused_and_nothing_is_constructed(
     the control load (the class allowed) proves the probe records a construction."""
     import neat
 
-    from eant2.parallel import RayExecutor
+    from eant2.executors import RayExecutor
 
     marker = tmp_path / "ran"
     CONSTRUCTED.clear()
     classes: dict[str, tuple[type, tuple[Any, ...]]] = {
-        "eant2.parallel.RayExecutor": (RayExecutor, (None, None, 1, "ray://attacker:10001")),
+        "eant2.executors.RayExecutor": (RayExecutor, (None, None, 1, "ray://attacker:10001")),
         "neat.config.Config": (neat.config.Config, (None, None, None, None, "/etc/passwd")),
         "_Recorder": (_Recorder, ("x",)),
     }

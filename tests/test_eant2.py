@@ -24,8 +24,8 @@ import pytest
 from eant2.algorithm import EANT2, EANT2Params, EANT2State, GenomeController, cma_metrics
 from eant2.checkpoint import load_checkpoint, save_checkpoint
 from eant2.cmaes import CMAESResult
+from eant2.executors import ProcessExecutor, WorkerFaultError
 from eant2.genome import Genome
-from eant2.parallel import ProcessExecutor, WorkerFaultError
 from eant2.protocol import ALGORITHMS, METRIC_NAMES
 from eant2.tasks import linear
 from eant2.tasks.visual_servoing import load_task

@@ -33,7 +33,7 @@ import pebble
 from pebble.pool.process import WORKERS_NAME
 from threadpoolctl import threadpool_limits
 
-from eant2.executor import JobFunction, WorkerFaultError, job_failed
+from eant2.executors.base import JobFunction, WorkerFaultError, job_failed
 
 __all__ = ["ProcessExecutor", "process_context"]
 

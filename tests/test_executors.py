@@ -15,7 +15,7 @@ import joblib
 import pytest
 from threadpoolctl import threadpool_info
 
-from eant2.parallel import (
+from eant2.executors import (
     JobError,
     ProcessExecutor,
     WorkerFaultError,

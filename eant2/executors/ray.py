@@ -13,7 +13,7 @@ from typing import Any, Generic, TypeVar
 
 from threadpoolctl import threadpool_limits
 
-from eant2.executor import JobFunction, WorkerFaultError, job_failed
+from eant2.executors.base import JobFunction, WorkerFaultError, job_failed
 
 __all__ = ["RayExecutor"]
 

@@ -6,11 +6,11 @@ results are identical whichever one is used. An executor is built once per run w
 function ``fn(context, job) -> result`` and the *context* (the task, i.e. the training data),
 and reused across generations. ``make_executor`` builds one by name:
 
-- ``serial``: in this process (``eant2.executor``, which also defines the interface and the
-  two ways a job fails, ``JobError`` and ``WorkerFaultError``);
+- ``serial``: in this process (``eant2.executors.base``, which also defines the interface and
+  the two ways a job fails, ``JobError`` and ``WorkerFaultError``);
 - ``processes``: a local pebble process pool with per-job retries and timeouts
-  (``eant2.process_pool``);
-- ``ray``: a Ray cluster (``eant2.ray_cluster``).
+  (``eant2.executors.processes``);
+- ``ray``: a Ray cluster (``eant2.executors.ray``; Ray is imported only when one is built).
 """
 
 from __future__ import annotations
@@ -18,15 +18,15 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TypeVar
 
-from eant2.executor import (
+from eant2.executors.base import (
     Executor,
     JobError,
     JobFunction,
     SerialExecutor,
     WorkerFaultError,
 )
-from eant2.process_pool import ProcessExecutor, process_context
-from eant2.ray_cluster import RayExecutor
+from eant2.executors.processes import ProcessExecutor, process_context
+from eant2.executors.ray import RayExecutor
 
 __all__ = [
     "EXECUTORS",
