@@ -3,11 +3,13 @@
 # conf/algorithm/<name>.yaml or on the command line fail at composition; the experiment preset
 # comes after the algorithm it adjusts; experiment/per_algorithm/<experiment>_<algorithm>.yaml
 # (optional) holds what a preset changes for one algorithm only (generations, CMA-ES limits, ...).
+# execution (serial | processes | ray) is where the jobs run, never what they compute.
 defaults:
   - schema
   - _self_
   - task: visual_servoing
   - tracking: local
+  - execution: serial
   - schema/algorithm@algorithm: ${algorithm}
   - algorithm: eant2
   - experiment: quick

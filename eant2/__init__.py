@@ -22,6 +22,7 @@ from eant2.algorithm import EANT2, EANT2Params, EANT2State, GenomeController
 from eant2.drawing import draw_network
 from eant2.driver import Result, evolve
 from eant2.episodic import Environment, EpisodicTask, Policy, Rollout, run_episodes
+from eant2.executors import ExecutionParams
 from eant2.genome import Genome, minimal
 from eant2.network import Network, compile, reference_forward, reference_sequence
 from eant2.onnx_export import genome_to_onnx
@@ -39,6 +40,7 @@ __all__ = [
     "EANT2State",
     "Environment",
     "EpisodicTask",
+    "ExecutionParams",
     "Genome",
     "GenomeController",
     "GymTask",

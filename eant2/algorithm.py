@@ -66,7 +66,7 @@ import numpy as np
 
 from eant2.cmaes import ENGINES, MAX_ITERATIONS, STD_TOL, CMAESResult, CMAESSettings
 from eant2.episodic import SOLVED, EpisodicTask
-from eant2.executors import EXECUTORS, Executor, make_executor
+from eant2.executors import ExecutionParams, Executor
 from eant2.exploitation import OptimiseJob, keep_better, make_jobs, optimise
 from eant2.exploration import ancestry_of, initial_rng, mutation_rng, spawn_children
 from eant2.genes import ACTIVATIONS
@@ -93,11 +93,12 @@ _MUTATION_FIELDS = tuple(f.name for f in dataclasses.fields(MutationParams))
 class EANT2Params:
     """EANT2's parameters; defaults are the paper's (section 4.2) where it gives them.
 
-    Not in the paper (our choices): ``cma_sigma0``, the mutation operators' probabilities
-    (``eant2.mutation``: the paper names the operators only), ``max_job_retries`` and the
-    executor settings. ``cma_popsize`` None means pycma's ``4 + int(3 ln n)``. The switches
-    ``exploit_population``, ``cma_pycma_stops``, ``similarity``, ``initial_inputs`` and
-    ``mutation_remove_keeps_bias`` are described in the module docstring.
+    Not in the paper (our choices): ``cma_sigma0`` and the mutation operators' probabilities
+    (``eant2.mutation``: the paper names the operators only). Where the CMA-ES jobs run is not
+    a parameter of the algorithm: ``EANT2(params, execution=...)``. ``cma_popsize`` None means
+    pycma's ``4 + int(3 ln n)``. The switches ``exploit_population``, ``cma_pycma_stops``,
+    ``similarity``, ``initial_inputs`` and ``mutation_remove_keeps_bias`` are described in the
+    module docstring.
     ``mutation_add_recurrent``: the add-recurrent-connection operator's weight (paper, Sec. 2.2:
     recurrent connections are part of the genome); 0 by default, as the one-step benchmark
     refuses it; the pole experiment's setting is in ``conf/experiment/per_algorithm``.
@@ -130,11 +131,6 @@ class EANT2Params:
     mutation_remove_keeps_bias: bool = _M.remove_keeps_bias
     hidden_activation: str = "tanh"
     output_activation: str = "identity"
-    executor: str = "serial"
-    n_workers: int = 2
-    ray_address: str | None = None
-    max_job_retries: int = 2
-    job_timeout_seconds: float | None = None  # processes executor: a job still running is hung
 
     def __post_init__(self) -> None:
         for name, low in (
@@ -144,8 +140,6 @@ class EANT2Params:
             ("cma_max_iterations", 1),
             ("max_copies", 1),
             ("max_similar", 1),
-            ("n_workers", 1),
-            ("max_job_retries", 0),
         ):
             _check_int(name, getattr(self, name), low)
         if self.cma_popsize is not None:
@@ -179,19 +173,7 @@ class EANT2Params:
             raise ValueError(f"EANT2Params: at least one of {', '.join(operators)} must be > 0")
         for name in ("hidden_activation", "output_activation"):
             _check_choice(name, getattr(self, name), ACTIVATIONS)
-        _check_choice("executor", self.executor, EXECUTORS)
         _check_choice("similarity", self.similarity, SIMILARITY_RULES)
-        if self.job_timeout_seconds is not None:
-            _check_number("job_timeout_seconds", self.job_timeout_seconds, positive=True)
-            if self.executor != "processes":
-                raise ValueError(
-                    "EANT2Params.job_timeout_seconds applies to executor=processes only, "
-                    f"got executor={self.executor!r}"
-                )
-        if self.ray_address is not None and not isinstance(self.ray_address, str):
-            raise ValueError(
-                f"EANT2Params.ray_address must be None or a string, got {self.ray_address!r}"
-            )
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -264,15 +246,20 @@ def cma_metrics(results: Sequence[CMAESResult]) -> Metrics:
     }
 
 
-@ALGORITHMS.register("eant2", EANT2Params, (EANT2State, Individual, Genome))
+@ALGORITHMS.register("eant2", EANT2Params, (EANT2State, Individual, Genome), execution=True)
 class EANT2:
-    """EANT2 (see the module docstring). Holds the executor, reused across generations."""
+    """EANT2 (see the module docstring). ``execution``: where the CMA-ES jobs run (default:
+    serial, in this process); the executor it names is built once and reused across
+    generations."""
 
     #: The first step makes generation 0 (the optimised minimal network): see the module doc.
     first_generation = 0
 
-    def __init__(self, params: EANT2Params) -> None:
+    def __init__(self, params: EANT2Params, execution: ExecutionParams | None = None) -> None:
+        if execution is not None and not isinstance(execution, ExecutionParams):
+            raise TypeError(f"EANT2: execution must be ExecutionParams or None, got {execution!r}")
         self.params = params
+        self.execution = ExecutionParams() if execution is None else execution
         self.mutation = MutationParams(
             **{f: getattr(params, f"mutation_{f}") for f in _MUTATION_FIELDS}
         )
@@ -453,16 +440,7 @@ class EANT2:
         object (a resumed state brings a new task object, hence one new executor)."""
         if self._executor is None or self._executor_task is not task:
             self.close()
-            executor = make_executor(
-                self.params.executor,
-                optimise,
-                task,
-                n_workers=self.params.n_workers,
-                ray_address=self.params.ray_address,
-                max_retries=self.params.max_job_retries,
-                describe=OptimiseJob.describe,
-                job_timeout=self.params.job_timeout_seconds,
-            )
+            executor = self.execution.build(optimise, task, OptimiseJob.describe)
             self._executor, self._executor_task = executor, task
             self._finalizer = weakref.finalize(self, executor.close)
         return self._executor

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from eant2.algorithm import EANT2, EANT2Params, EANT2State
+from eant2.executors import ExecutionParams
 from eant2.genome import Genome
 from eant2.protocol import Metrics
 
@@ -49,6 +50,7 @@ def evolve(
     seed: int | np.random.SeedSequence = 0,
     params: EANT2Params | Mapping[str, Any] | None = None,
     callback: Callback | None = None,
+    execution: ExecutionParams | Mapping[str, Any] | None = None,
 ) -> Result:
     """Run EANT2 on ``task`` from generation 0 to ``generations`` (or until ``callback``
     returns True) and return the best genome and the history.
@@ -56,7 +58,9 @@ def evolve(
     ``task``: a one-step task (``eant2.protocol.Task``: ``n_inputs``, ``n_outputs``,
     ``inputs`` and ``fitness``; a test set is optional) or an episodic one. ``params``: an
     ``EANT2Params`` or a mapping of its fields (the paper's values for the rest). ``seed``:
-    the run's only source of randomness.
+    the run's only source of randomness. ``execution``: where the CMA-ES jobs run, an
+    ``ExecutionParams`` or a mapping of its fields (default: serial, in this process); the
+    results are the same on every executor.
     """
     if isinstance(generations, bool) or not isinstance(generations, int) or generations < 0:
         raise ValueError(f"evolve: generations must be an integer >= 0, got {generations!r}")
@@ -66,8 +70,14 @@ def evolve(
         params = EANT2Params(**params)
     elif not isinstance(params, EANT2Params):
         raise TypeError(f"evolve: params must be EANT2Params or a mapping, got {params!r}")
+    if isinstance(execution, Mapping):
+        execution = ExecutionParams(**execution)
+    elif execution is not None and not isinstance(execution, ExecutionParams):
+        raise TypeError(
+            f"evolve: execution must be ExecutionParams, a mapping or None, got {execution!r}"
+        )
     history: list[Metrics] = []
-    with EANT2(params) as algorithm:
+    with EANT2(params, execution) as algorithm:
         state = algorithm.init(task, np.random.default_rng(seed))
         for generation in range(generations + 1):
             state, metrics = algorithm.step(state)

@@ -11,7 +11,8 @@ Every method (EANT2, NEAT, the Image Jacobian, no movement) is an ``Algorithm``:
 An algorithm is built from a frozen *params* dataclass (every field typed, with the paper's value
 as default, checked in ``__post_init__``). The registry maps a name to the algorithm's class,
 its params type (so the pipeline can derive config schemas from it) and the classes its state
-holds (the only classes a checkpoint of it may name, ``eant2.checkpoint``); it refuses duplicate
+holds (the only classes a checkpoint of it may name, ``eant2.checkpoint``), and whether it
+takes execution settings (where its jobs run: never part of its params); it refuses duplicate
 names. Which methods exist is decided by whoever composes them (``pipelines.methods``): the
 library knows only its own.
 """
@@ -85,16 +86,32 @@ P = TypeVar("P")
 
 @dataclasses.dataclass(frozen=True)
 class Entry(Generic[P]):
-    """A registered method: its name, its params dataclass, the factory taking the params, and
-    ``state_classes``: every class its state (``init``/``step``) holds, the task's aside."""
+    """A registered method: its name, its params dataclass, the factory taking the params,
+    ``state_classes``: every class its state (``init``/``step``) holds, the task's aside, and
+    ``execution``: whether the factory also takes ``execution=`` (an
+    ``eant2.executors.ExecutionParams``: where its jobs run, kept out of its params)."""
 
     name: str
     params: type[P]
-    factory: Callable[[P], Algorithm[Any]]
+    factory: Callable[..., Algorithm[Any]]
     state_classes: tuple[type, ...] = ()
+    execution: bool = False
 
-    def build(self, **values: Any) -> Algorithm[Any]:
-        """Build the algorithm from keyword values of its params (unknown keys are an error)."""
+    def create(self, params: P, execution: Any = None) -> Algorithm[Any]:
+        """The algorithm of ``params``, its jobs run as ``execution`` says (None: its default;
+        an algorithm without an executor refuses any other)."""
+        if execution is None:
+            return self.factory(params)
+        if not self.execution:
+            raise ValueError(
+                f"algorithm {self.name!r} runs its jobs in this process: it takes no execution "
+                "settings"
+            )
+        return self.factory(params, execution=execution)
+
+    def build(self, execution: Any = None, **values: Any) -> Algorithm[Any]:
+        """Build the algorithm from keyword values of its params (unknown keys are an error)
+        and ``execution`` (see ``create``)."""
         known = {f.name for f in dataclasses.fields(self.params)}  # type: ignore[arg-type]
         unknown = sorted(set(values) - known)
         if unknown:
@@ -102,7 +119,7 @@ class Entry(Generic[P]):
                 f"algorithm {self.name!r}: unknown parameter(s) {', '.join(unknown)}; "
                 f"allowed: {', '.join(sorted(known))}"
             )
-        return self.factory(self.params(**values))
+        return self.create(self.params(**values), execution)
 
 
 class Registry:
@@ -112,21 +129,26 @@ class Registry:
         self._entries: dict[str, Entry[Any]] = {}
 
     def register(
-        self, name: str, params: type[P], state_classes: Sequence[type] = ()
-    ) -> Callable[[Callable[[P], Algorithm[Any]]], Callable[[P], Algorithm[Any]]]:
+        self,
+        name: str,
+        params: type[P],
+        state_classes: Sequence[type] = (),
+        *,
+        execution: bool = False,
+    ) -> Callable[[Callable[..., Algorithm[Any]]], Callable[..., Algorithm[Any]]]:
         """Decorator: ``@ALGORITHMS.register("eant2", EANT2Params, (EANT2State, ...))`` on a
         class or factory. ``state_classes``: see ``Entry`` (a state of builtins and numpy
-        values alone, e.g. ``(int, Generator)``, needs none)."""
+        values alone, e.g. ``(int, Generator)``, needs none); ``execution``: see ``Entry``."""
         if not dataclasses.is_dataclass(params):
             raise TypeError(f"params of {name!r} must be a dataclass, got {params!r}")
         classes = tuple(state_classes)
         if not all(isinstance(c, type) for c in classes):
             raise TypeError(f"state_classes of {name!r} must be classes, got {classes!r}")
 
-        def decorate(factory: Callable[[P], Algorithm[Any]]) -> Callable[[P], Algorithm[Any]]:
+        def decorate(factory: Callable[..., Algorithm[Any]]) -> Callable[..., Algorithm[Any]]:
             if name in self._entries:
                 raise ValueError(f"algorithm {name!r} is already registered")
-            self._entries[name] = Entry(name, params, factory, classes)
+            self._entries[name] = Entry(name, params, factory, classes, execution)
             return factory
 
         return decorate

@@ -35,6 +35,7 @@ from omegaconf.errors import (
     ValidationError,
 )
 
+from eant2.executors import ExecutionParams
 from eant2.protocol import Registry
 from pipelines.config import CONF_DIR, ConfigError, available_algorithms, validate
 
@@ -114,7 +115,8 @@ def describe(exc: BaseException, overrides: list[str], registry: Registry | None
         return f"{group}={choice}: no such {group}; allowed: {', '.join(options)}"
     cause = exc.__cause__
     if isinstance(cause, ConfigKeyError | ConfigAttributeError) and cause.full_key:
-        return f"{cause.full_key}: unknown key; allowed: {_allowed_keys(cause.object_type)}"
+        allowed = _allowed_keys(cause.object_type)
+        return f"{cause.full_key}: unknown key; allowed: {allowed}{_moved(cause.full_key)}"
     if isinstance(cause, ValidationError) and cause.full_key:
         given = next((o for o in overrides if o.lstrip("+~").startswith(f"{cause.full_key}=")), "")
         value = given.split("=", 1)[1] if given else "?"
@@ -123,6 +125,14 @@ def describe(exc: BaseException, overrides: list[str], registry: Registry | None
         first = str(cause.msg).strip().splitlines()[0]
         return f"{cause.full_key}={value}: {first}{hint}"
     return _first_line(exc)
+
+
+def _moved(key: str) -> str:
+    """Where an execution setting given as the algorithm's (as it once was) belongs now."""
+    group, _, name = key.partition(".")
+    if group == "algorithm" and name in {f.name for f in dataclasses.fields(ExecutionParams)}:
+        return f"; where the jobs run is not the algorithm's: execution.{name}"
+    return ""
 
 
 def _compose(config_name: str, overrides: list[str], registry: Registry | None) -> DictConfig:

@@ -7,7 +7,8 @@ params dataclass (``__post_init__``) before a task is built or an MLflow run is 
 Schemas:
 
 - ``schema`` (the primary config): ``seed: int`` (never null), ``resume``, the loop settings and
-  the typed groups ``task`` and ``tracking``.
+  the typed groups ``task``, ``tracking`` and ``execution`` (``ExecutionConfig``: the fields of
+  ``eant2.executors.ExecutionParams``, where an algorithm's jobs run; ``conf/execution/``).
 - ``schema/algorithm/<name>``: derived from the params dataclass of every registered algorithm:
   ``name: str``, ``generations: int`` plus exactly the params fields (same types and defaults).
   ``config.yaml`` puts it under ``algorithm`` *before* ``algorithm/<name>.yaml`` through an
@@ -26,6 +27,7 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
+from eant2.executors import ExecutionParams
 from eant2.protocol import Entry, Registry
 
 #: The Hydra config directory (``conf/`` at the repository root).
@@ -103,7 +105,9 @@ class Config:
     ``progress_seconds``: at most one console line per this many seconds; ``budget``: fitness
     evaluations after which the run ends (``pipelines.loop``; None: it runs all generations);
     ``skip_recorded``: a records file (``pipelines.records``); a job whose run it holds (same
-    group and seed) is not run again, so a long sweep continues on another machine.
+    group and seed) is not run again, so a long sweep continues on another machine;
+    ``execution``: where the algorithm's jobs run (``ExecutionConfig``), no part of the run's
+    identity.
     """
 
     seed: int = 0
@@ -116,6 +120,7 @@ class Config:
     budget: int | None = None
     task: TaskConfig = field(default_factory=TaskConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    execution: Any = field(default_factory=lambda: ExecutionConfig())
     algorithm: Any = MISSING
 
 
@@ -153,18 +158,15 @@ def _schema_type(tp: Any) -> Any:
     return Any
 
 
-def algorithm_schema(entry: Entry[Any]) -> type:
-    """``<Name>Config``: ``name``, ``generations`` and the params fields of ``entry``.
+def schema_fields(params: type) -> list[tuple[str, Any, Any]]:
+    """The fields of the dataclass ``params`` as a config schema's: ``(name, type, default)``.
 
     Types come from ``typing.get_type_hints`` (params modules may use postponed annotations);
     defaults are the params defaults (the paper's values).
     """
-    hints = typing.get_type_hints(entry.params)
-    fields: list[tuple[str, Any, Any]] = [
-        ("name", str, field(default=entry.name)),
-        ("generations", int, field(default=1)),
-    ]
-    for f in dataclasses.fields(entry.params):
+    hints = typing.get_type_hints(params)
+    fields: list[tuple[str, Any, Any]] = []
+    for f in dataclasses.fields(params):
         if f.default is not dataclasses.MISSING:
             spec = field(default=f.default)
         elif f.default_factory is not dataclasses.MISSING:
@@ -172,8 +174,22 @@ def algorithm_schema(entry: Entry[Any]) -> type:
         else:
             spec = field(default=MISSING)
         fields.append((f.name, _schema_type(hints[f.name]), spec))
+    return fields
+
+
+def algorithm_schema(entry: Entry[Any]) -> type:
+    """``<Name>Config``: ``name``, ``generations`` and the params fields of ``entry``."""
+    fields: list[tuple[str, Any, Any]] = [
+        ("name", str, field(default=entry.name)),
+        ("generations", int, field(default=1)),
+        *schema_fields(entry.params),
+    ]
     cls_name = "".join(part.capitalize() for part in entry.name.split("_")) + "Config"
     return dataclasses.make_dataclass(cls_name, fields)
+
+
+#: ``execution/<name>``: the fields of ``ExecutionParams`` (same types and defaults).
+ExecutionConfig = dataclasses.make_dataclass("ExecutionConfig", schema_fields(ExecutionParams))
 
 
 def register_schemas(registry: Registry) -> None:
@@ -202,18 +218,6 @@ def algorithm_values(cfg: DictConfig) -> dict[str, Any]:
     return {k: v for k, v in as_dict(cfg.algorithm).items() if k not in ("name", "generations")}
 
 
-#: Params that decide where and how an algorithm's jobs run, never what they compute (every
-#: executor gives identical results): not part of a run's identity, so a resumed run may change
-#: them (e.g. more workers, a job timeout).
-EXECUTION_SETTINGS = (
-    "executor",
-    "n_workers",
-    "ray_address",
-    "max_job_retries",
-    "job_timeout_seconds",
-)
-
-
 #: Params added after runs were checkpointed, with the value that is the behaviour before they
 #: existed: at that value a param is left out of a run's identity, so those checkpoints resume.
 ADDED_PARAMS: dict[str, object] = {
@@ -229,22 +233,53 @@ ADDED_PARAMS: dict[str, object] = {
 }
 
 
-def run_identities(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
+#: The execution settings that were params of EANT2 when checkpoints were fingerprinted with
+#: every param (``job_timeout_seconds`` came after that rule).
+LEGACY_EXECUTION_PARAMS = ("executor", "n_workers", "ray_address", "max_job_retries")
+
+
+def run_identities(cfg: DictConfig, registry: Registry) -> tuple[dict[str, Any], dict[str, Any]]:
     """What identifies ``cfg``'s run for its checkpoint: ``(identity, legacy identity)``.
 
-    The identity leaves out ``EXECUTION_SETTINGS``; the legacy one is what checkpoints written
-    before that rule were fingerprinted with (all params, ``job_timeout_seconds`` did not exist),
-    so they still resume. Both leave out ``ADDED_PARAMS`` at their old behaviour.
+    The identity is the algorithm's params, the seed and the task, never ``cfg.execution``
+    (every executor gives identical results, so a resumed run may change it: more workers, a
+    job timeout). The legacy one is what checkpoints were fingerprinted with before that rule:
+    the execution settings then among EANT2's params (``LEGACY_EXECUTION_PARAMS``) too, so those
+    checkpoints still resume. Both leave out ``ADDED_PARAMS`` at their old behaviour.
     """
-    values = {
+    identity = {
         k: v
         for k, v in algorithm_values(cfg).items()
         if not (k in ADDED_PARAMS and v == ADDED_PARAMS[k])
     }
+    legacy = dict(identity)
+    if registry[cfg.algorithm.name].execution:
+        execution = as_dict(cfg.execution)
+        legacy |= {k: execution[k] for k in LEGACY_EXECUTION_PARAMS}
     common = {"seed": cfg.seed, "task": task_values(cfg.task)}
-    identity = {k: v for k, v in values.items() if k not in EXECUTION_SETTINGS}
-    legacy = {k: v for k, v in values.items() if k != "job_timeout_seconds"}
     return {"algorithm": identity, **common}, {"algorithm": legacy, **common}
+
+
+def execution_params(cfg: DictConfig, registry: Registry) -> ExecutionParams | None:
+    """``cfg.execution`` checked: its ``ExecutionParams``, or None for an algorithm that runs
+    its jobs in this process (which refuses any but the default settings); ``ConfigError``
+    (one line) for a bad value."""
+    try:
+        execution = ExecutionParams(**as_dict(cfg.execution))
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"execution: {_first_line(exc)}") from None
+    if registry[cfg.algorithm.name].execution:
+        return execution
+    if execution != ExecutionParams():
+        raise ConfigError(
+            f"execution: algorithm {cfg.algorithm.name!r} runs its jobs in this process and "
+            "takes no execution settings; leave them at their defaults (execution=serial)"
+        )
+    return None
+
+
+def _first_line(exc: BaseException) -> str:
+    return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
 
 
 def _names(cls: Any) -> list[str]:
@@ -261,8 +296,8 @@ def _check_keys(node: DictConfig, allowed: list[str], prefix: str) -> None:
 def validate(cfg: DictConfig, registry: Registry) -> Any:
     """Check what composition cannot: returns the algorithm's params instance.
 
-    Raises ``ConfigError`` (one line) for an unregistered algorithm, a value its params refuse,
-    ``generations < 1`` or a task data file that does not exist.
+    Raises ``ConfigError`` (one line) for an unregistered algorithm, a value its params or
+    ``execution_params`` refuse, ``generations < 1`` or a task data file that does not exist.
     """
     name = cfg.algorithm.name
     if name not in registry:
@@ -288,9 +323,11 @@ def validate(cfg: DictConfig, registry: Registry) -> Any:
     _check_keys(cfg, _names(Config), "")
     _check_keys(cfg.task, _names(TaskConfig), "task.")
     _check_keys(cfg.tracking, _names(TrackingConfig), "tracking.")
+    _check_keys(cfg.execution, _names(ExecutionParams), "execution.")
     _check_keys(cfg.algorithm, ["name", "generations", *_names(entry.params)], "algorithm.")
     try:
-        return entry.params(**algorithm_values(cfg))
+        params = entry.params(**algorithm_values(cfg))
     except (ValueError, TypeError) as exc:
-        line = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ConfigError(f"algorithm {name!r}: {line}") from None
+        raise ConfigError(f"algorithm {name!r}: {_first_line(exc)}") from None
+    execution_params(cfg, registry)
+    return params

@@ -32,6 +32,7 @@ from pipelines.config import (
     ConfigError,
     as_dict,
     background_writer,
+    execution_params,
     register_schemas,
     run_identities,
     task_options,
@@ -143,7 +144,7 @@ def run(cfg: DictConfig) -> str:
     hydra_cfg = HydraConfig.get()
     run_dir = Path(hydra_cfg.runtime.output_dir)
     retry = tracking.Retry(cfg.tracking.retries, cfg.tracking.retry_seconds)
-    algorithm = REGISTRY[cfg.algorithm.name].factory(params)
+    algorithm = REGISTRY[cfg.algorithm.name].create(params, execution_params(cfg, REGISTRY))
     try:
         task = load_task(cfg)
     except (OSError, ValueError) as exc:  # a missing data file, a wrong checksum, ...
@@ -176,7 +177,7 @@ def run(cfg: DictConfig) -> str:
         tracking.log_dataset(client, run_id, dataset_input(task), retry)
         loop.write_run_id(run_dir, run_id, cfg.tracking.uri)
     log.info("MLflow run %s (%s) -> %s", run_id, cfg.tracking.uri, run_dir)
-    identity, legacy = run_identities(cfg)
+    identity, legacy = run_identities(cfg, REGISTRY)
     job = loop.Job(
         run_dir=run_dir,
         algorithm_name=cfg.algorithm.name,

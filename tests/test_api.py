@@ -30,6 +30,7 @@ EXPORTED = [
     "EANT2State",
     "Environment",
     "EpisodicTask",
+    "ExecutionParams",
     "Genome",
     "GenomeController",
     "GymTask",

@@ -19,6 +19,7 @@ from hydra.errors import ConfigCompositionException
 from omegaconf import DictConfig, OmegaConf
 from pipeline_toy import run_cli, toy_search_path
 
+from eant2.executors import ExecutionParams
 from eant2.protocol import Registry
 from pipelines.cli import check
 from pipelines.config import (
@@ -28,6 +29,8 @@ from pipelines.config import (
     ConfigError,
     algorithm_schema,
     algorithm_values,
+    as_dict,
+    execution_params,
     register_schemas,
     run_identities,
     validate,
@@ -44,7 +47,7 @@ def registry(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Registry]:
     """The project's algorithms plus ``toy``, schemas in the ConfigStore."""
     reg = Registry()
     for name, entry in load_methods().items().items():
-        reg.register(name, entry.params)(entry.factory)
+        reg.register(name, entry.params, execution=entry.execution)(entry.factory)
     root = tmp_path_factory.mktemp("toyconf")
     toy_search_path(root, register_in=reg)
     register_schemas(reg)
@@ -76,12 +79,44 @@ def test_every_algorithm_and_experiment_composes_and_builds(
         assert registry[name].factory(params).params == params  # built from the config's values
 
 
-@pytest.mark.parametrize("group", ["task", "tracking"])
+@pytest.mark.parametrize("group", ["task", "tracking", "execution"])
 def test_every_group_option_composes(registry: Registry, group: str) -> None:
-    for option in sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml")):
-        cfg = _compose([*_toy(registry), f"{group}={option}"])
+    # the toy runs its jobs in this process: execution options are for EANT2
+    algorithm = ["algorithm=eant2"] if group == "execution" else _toy(registry)
+    options = sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+    assert len(options) >= 2, group
+    for option in options:
+        cfg = _compose([*algorithm, f"{group}={option}"])
         validate(cfg, registry)
         assert OmegaConf.is_config(cfg[group])
+        if group == "execution":
+            assert execution_params(cfg, registry) == ExecutionParams(**as_dict(cfg.execution))
+            assert cfg.execution.executor == option
+
+
+def test_execution_settings_are_their_own_group_and_checked_there(registry: Registry) -> None:
+    """``execution=`` chooses where the jobs run, ``execution.<field>`` adjusts it; the
+    algorithm's group holds none of it, and a method without an executor refuses it."""
+    cfg = _compose(["algorithm=eant2", "execution=processes", "execution.n_workers=4"])
+    assert execution_params(cfg, registry) == ExecutionParams("processes", n_workers=4)
+    assert "executor" not in cfg.algorithm and "n_workers" not in cfg.algorithm
+    assert execution_params(_compose(["algorithm=eant2"]), registry) == ExecutionParams()
+    bad = {
+        "execution.n_workers=0": r"^execution: ExecutionParams.n_workers must be an integer >= 1",
+        "execution.job_timeout_seconds=60": r"applies to executor=processes only, got executor=",
+        "execution.executor=threads": r"ExecutionParams.executor must be one of serial, processes",
+    }
+    for override, message in bad.items():
+        with pytest.raises(ConfigError, match=message) as info:
+            validate(_compose(["algorithm=eant2", override]), registry)
+        assert "\n" not in str(info.value)
+    assert execution_params(_compose(["algorithm=neat"]), registry) is None
+    with pytest.raises(ConfigError, match="algorithm 'neat' runs its jobs in this process"):
+        validate(_compose(["algorithm=neat", "execution=processes"]), registry)
+    with pytest.raises(ConfigCompositionException):
+        _compose(["algorithm=eant2", "algorithm.executor=processes"])  # not the algorithm's
+    with pytest.raises(ConfigCompositionException):
+        _compose(["algorithm=eant2", "execution.bogus=1"])
 
 
 def test_task_instantiates(registry: Registry) -> None:
@@ -177,6 +212,14 @@ def test_check_expands_a_sweep_and_finds_the_bad_job(registry: Registry) -> None
         (["seed=abc"], "error: seed=abc: Value 'abc' of type 'str' could not be converted to"),
         (["algorithm.bogus=1"], "error: algorithm.bogus: unknown key; allowed: name, generations"),
         (["-m", "seed=0,1", "algorithm.scale=-1,1"], "scale=-1.0: must be > 0"),
+        (
+            ["algorithm.n_workers=4"],
+            "error: algorithm.n_workers: unknown key; allowed: name, generations, scale, "
+            "population_size, sleep_seconds, fail_at; where the jobs run is not the "
+            "algorithm's: execution.n_workers",
+        ),
+        (["execution=threads"], "error: execution=threads: no such execution; allowed: "),
+        (["execution=processes"], "error: execution: algorithm 'toy' runs its jobs in this"),
     ],
 )
 def test_bad_override_exits_2_with_one_line_and_creates_nothing(
@@ -251,26 +294,46 @@ def test_tracking_server_defaults_to_loopback(registry: Registry) -> None:
     assert cfg.tracking.uri == "http://127.0.0.1:5000"
 
 
-def test_a_runs_identity_ignores_where_its_jobs_run_and_old_checkpoints_still_match() -> None:
+def test_a_runs_identity_ignores_where_its_jobs_run_and_old_checkpoints_still_match(
+    registry: Registry,
+) -> None:
     from eant2.checkpoint import fingerprint
 
     def identities(*overrides: str) -> tuple[str, str]:
-        identity, legacy = run_identities(_compose(["algorithm=eant2", *overrides]))
+        identity, legacy = run_identities(_compose(["algorithm=eant2", *overrides]), registry)
         return fingerprint(identity), fingerprint(legacy)
 
     base, base_legacy = identities()
     moved, _ = identities(
-        "algorithm.executor=processes", "algorithm.n_workers=4", "algorithm.job_timeout_seconds=600"
+        "execution=processes", "execution.n_workers=4", "execution.job_timeout_seconds=600"
     )
     assert moved == base  # resuming with more workers or a job timeout is the same run
     assert identities("algorithm.population_size=20")[0] != base
     assert identities("seed=1")[0] != base
-    # checkpoints written before execution settings left the identity: every param, as then
+    # the fingerprints of checkpoints written while the execution settings were EANT2's params
+    # (the paper setting: serial, and a pool of 4): such a checkpoint resumes
+    paper = identities("experiment=paper")
+    assert paper == ("a87c28f4f65c556f", "85ad799623632875")
+    assert identities("experiment=paper", "execution=processes", "execution.n_workers=4") == (
+        "a87c28f4f65c556f",
+        "5897f486c069b473",
+    )
+    # the identity: the params, the seed and the task, nothing of the execution
     cfg = _compose(["algorithm=eant2"])
-    old = {
-        k: v
-        for k, v in algorithm_values(cfg).items()
-        if k != "job_timeout_seconds" and k not in ADDED_PARAMS
+    assert base == fingerprint(
+        {
+            "algorithm": {k: v for k, v in algorithm_values(cfg).items() if k not in ADDED_PARAMS},
+            "seed": cfg.seed,
+            "task": {k: v for k, v in dict(cfg.task).items() if k not in TASK_OPTIONS},
+        }
+    )
+    # checkpoints written before execution settings left the identity: every param, as then
+    # (those settings among them, job_timeout_seconds not yet)
+    old = {k: v for k, v in algorithm_values(cfg).items() if k not in ADDED_PARAMS} | {
+        "executor": "serial",
+        "n_workers": 2,
+        "ray_address": None,
+        "max_job_retries": 2,
     }
     # the task as it was before the servo loop's options existed (unset, they are left out)
     task = {k: v for k, v in dict(cfg.task).items() if k not in TASK_OPTIONS}

@@ -24,7 +24,7 @@ import pytest
 from eant2.algorithm import EANT2, EANT2Params, EANT2State, GenomeController, cma_metrics
 from eant2.checkpoint import load_checkpoint, save_checkpoint
 from eant2.cmaes import CMAESResult
-from eant2.executors import ProcessExecutor, WorkerFaultError
+from eant2.executors import ExecutionParams, ProcessExecutor, WorkerFaultError
 from eant2.genome import Genome
 from eant2.protocol import ALGORITHMS, METRIC_NAMES
 from eant2.tasks import linear
@@ -44,10 +44,14 @@ def task() -> Any:
 
 
 def run(
-    task: Any, seed: int, generations: int = GENERATIONS, **params: Any
+    task: Any,
+    seed: int,
+    generations: int = GENERATIONS,
+    execution: ExecutionParams | None = None,
+    **params: Any,
 ) -> tuple[EANT2State, list[dict[str, float]], EANT2State]:
     """(state after generation 0, metrics of generations 1.., final state)."""
-    with EANT2(EANT2Params(**{**SMALL, **params})) as algo:
+    with EANT2(EANT2Params(**{**SMALL, **params}), execution) as algo:
         first = state = generation_0(algo, task, seed)[0]
         history = []
         for _ in range(generations):
@@ -78,8 +82,8 @@ def reference(task: Any) -> tuple[EANT2State, list[dict[str, float]], EANT2State
 
 #: Every field of ``EANT2Params``: the paper's value (Siebel, Krause & Sommer 2007, Sec. 4.2;
 #: the zero start of new structure from CIMI08), or the departure of the report's list that
-#: names it (``pipelines.report.published.DEVIATIONS``), or "execution" for where the work
-#: runs, which moves no number. A new field fails here until it is classified.
+#: names it (``pipelines.report.published.DEVIATIONS``). A new field fails here until it is
+#: classified. Where the work runs is no field of it (``ExecutionParams``).
 PAPER_OR_DEPARTURE: dict[str, Any] = {
     "population_size": ("paper", 30),
     "children_per_individual": ("paper", 2),
@@ -106,11 +110,6 @@ PAPER_OR_DEPARTURE: dict[str, Any] = {
     "mutation_add_bias": ("departure", "EANT2 mutation rates"),
     "hidden_activation": ("departure", "activations"),
     "output_activation": ("departure", "activations"),
-    "executor": ("execution", None),
-    "n_workers": ("execution", None),
-    "ray_address": ("execution", None),
-    "max_job_retries": ("execution", None),
-    "job_timeout_seconds": ("execution", None),
 }
 
 
@@ -124,7 +123,7 @@ def test_every_default_is_the_papers_or_a_listed_departure() -> None:
     for name, (kind, value) in PAPER_OR_DEPARTURE.items():
         if kind == "paper":
             assert getattr(defaults, name) == value, name
-        elif kind == "departure":
+        else:
             where = f"{departures[value].where} {departures[value].switch}"
             assert name in where or ("mutation_*" in where and name.startswith("mutation_")), (
                 f"{name}: the departure {value!r} does not name it ({where!r})"
@@ -137,8 +136,31 @@ def test_paper_defaults_and_registry() -> None:
     assert (p.cma_max_iterations, p.cma_std_tol, p.cma_popsize) == (500, 5e-5, None)
     assert (p.max_copies, p.max_similar) == (1, 2)
     assert p.mutation_subnetwork_input_sd == 0.0  # new structure starts at zero (CIMI08)
-    algo = ALGORITHMS["eant2"].build(population_size=5, executor="serial")
+    algo = ALGORITHMS["eant2"].build(population_size=5)
     assert isinstance(algo, EANT2) and algo.params.population_size == 5
+    assert algo.execution == ExecutionParams()  # serial, in this process
+    pooled = ALGORITHMS["eant2"].build(ExecutionParams("processes", n_workers=3), max_copies=2)
+    assert isinstance(pooled, EANT2) and pooled.params.max_copies == 2
+    assert pooled.execution == ExecutionParams("processes", n_workers=3)
+
+
+def test_where_the_jobs_run_is_no_parameter_of_the_algorithm() -> None:
+    """The algorithm's parameters hold the algorithm; the executor and its settings are
+    ``ExecutionParams``, given beside them."""
+    algorithm = {f.name for f in dataclasses.fields(EANT2Params)}
+    execution = {f.name for f in dataclasses.fields(ExecutionParams)}
+    assert execution == {
+        "executor",
+        "n_workers",
+        "ray_address",
+        "max_job_retries",
+        "job_timeout_seconds",
+    }
+    assert not algorithm & execution
+    with pytest.raises(TypeError, match="executor"):
+        EANT2Params(executor="processes")  # type: ignore[call-arg]
+    with pytest.raises(TypeError, match="execution must be ExecutionParams or None"):
+        EANT2(EANT2Params(), execution={"executor": "processes"})  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize(
@@ -153,11 +175,7 @@ def test_paper_defaults_and_registry() -> None:
         ("cma_std_tol", float("nan"), "cma_std_tol must be a finite number >= 0"),
         ("mutation_add_bias", -1.0, "mutation_add_bias must be a finite number >= 0"),
         ("mutation_subnetwork_input_fraction", 0.0, r"must be in \(0, 1\]"),
-        ("executor", "threads", "executor must be one of serial, processes, ray; got 'threads'"),
         ("hidden_activation", "relu", "hidden_activation must be one of identity, tanh, sigmoid"),
-        ("max_job_retries", -1, "max_job_retries must be an integer >= 0"),
-        ("job_timeout_seconds", 0.0, "job_timeout_seconds must be a finite number > 0"),
-        ("job_timeout_seconds", 60.0, "applies to executor=processes only, got executor='serial'"),
     ],
 )
 def test_bad_params_name_the_field(field: str, value: Any, match: str) -> None:
@@ -239,7 +257,7 @@ def test_same_seed_same_history_other_seed_other(
 def test_processes_executor_gives_identical_results(
     task: Any, reference: tuple[EANT2State, list[dict[str, float]], EANT2State]
 ) -> None:
-    _, history, final = run(task, seed=0, executor="processes", n_workers=2)
+    _, history, final = run(task, seed=0, execution=ExecutionParams("processes", n_workers=2))
     assert history == reference[1] and summary(final) == summary(reference[2])
 
 
@@ -311,7 +329,7 @@ def test_worker_killed_mid_job_does_not_change_the_result(task: Any, tmp_path: P
     params = {"cma_max_iterations": 80, "population_size": 2}
     _, undisturbed, undisturbed_final = run(task, seed=3, generations=1, **params)
     trapped = _TrapTask(task, os.getpid(), tmp_path)
-    with EANT2(EANT2Params(**{**SMALL, **params, "executor": "processes"})) as algo:
+    with EANT2(EANT2Params(**{**SMALL, **params}), ExecutionParams("processes")) as algo:
         state = generation_0(algo, trapped, 3)[0]
         executor = algo.executor
         assert isinstance(executor, ProcessExecutor)
@@ -374,9 +392,9 @@ class _KillerTask(_WrappedTask):
 def test_a_job_whose_worker_keeps_dying_fails_the_run_naming_structure_and_seed(
     task: Any,
 ) -> None:
-    params = EANT2Params(**SMALL, executor="processes", n_workers=2, max_job_retries=1)
+    execution = ExecutionParams("processes", n_workers=2, max_job_retries=1)
     started = time.monotonic()
-    with EANT2(params) as algo, pytest.raises(WorkerFaultError) as info:
+    with EANT2(EANT2Params(**SMALL), execution) as algo, pytest.raises(WorkerFaultError) as info:
         generation_0(algo, _KillerTask(task, os.getpid()), 0)
     message = str(info.value)
     assert "\n" not in message and "max_retries=1" in message

@@ -11,6 +11,7 @@ import pytest
 from eant2.algorithm import EANT2, EANT2Params
 from eant2.cmaes import CMAESResult, CMAESSettings
 from eant2.episodic import SOLVED, Rollout, maximise_until_solved
+from eant2.executors import ExecutionParams
 from eant2.genes import RECURRENT
 from eant2.tasks.pole import load_task
 from eant2.tasks.visual_servoing import load_task as load_servoing
@@ -25,10 +26,16 @@ SMALL: dict[str, Any] = {
 }
 
 
-def _run(variant: str, seed: int, generations: int, **params: Any) -> list[dict[str, float]]:
+def _run(
+    variant: str,
+    seed: int,
+    generations: int,
+    execution: ExecutionParams | None = None,
+    **params: Any,
+) -> list[dict[str, float]]:
     task = load_task(dataset=variant)
     history = []
-    with EANT2(EANT2Params(**{**SMALL, **params})) as algo:
+    with EANT2(EANT2Params(**{**SMALL, **params}), execution) as algo:
         state = algo.init(task, np.random.default_rng(seed))
         for _ in range(generations):
             state, metrics = algo.step(state)
@@ -47,7 +54,7 @@ def test_eant2_solves_single_pole_and_then_stops() -> None:
 
 def test_the_processes_executor_finds_the_same_solution() -> None:
     serial = _run("double_pole", 1, 1)[0]
-    pooled = _run("double_pole", 1, 1, executor="processes", n_workers=2)[0]
+    pooled = _run("double_pole", 1, 1, ExecutionParams("processes", n_workers=2))[0]
     assert serial["solved"] == pooled["solved"] == 1.0
     assert serial.keys() == pooled.keys()
     np.testing.assert_array_equal(list(serial.values()), list(pooled.values()))  # NaN == NaN

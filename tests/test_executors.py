@@ -16,8 +16,11 @@ import pytest
 from threadpoolctl import threadpool_info
 
 from eant2.executors import (
+    EXECUTORS,
+    ExecutionParams,
     JobError,
     ProcessExecutor,
+    SerialExecutor,
     WorkerFaultError,
     make_executor,
 )
@@ -312,3 +315,38 @@ def test_a_job_timeout_is_refused_where_it_can_not_act() -> None:
         make_executor("serial", affine, CONTEXT, job_timeout=5.0)
     with pytest.raises(ValueError, match="job_timeout must be None or > 0 seconds"):
         ProcessExecutor(affine, CONTEXT, n_workers=1, job_timeout=0.0)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("executor", "threads", "executor must be one of serial, processes, ray; got 'threads'"),
+        ("n_workers", 0, "n_workers must be an integer >= 1, got 0"),
+        ("n_workers", True, "n_workers must be an integer >= 1, got True"),
+        ("max_job_retries", -1, "max_job_retries must be an integer >= 0"),
+        ("job_timeout_seconds", 0.0, "job_timeout_seconds must be a finite number > 0"),
+        ("job_timeout_seconds", float("inf"), "job_timeout_seconds must be a finite number > 0"),
+        (
+            "job_timeout_seconds",
+            60.0,
+            "job_timeout_seconds applies to executor=processes only, got executor='serial'",
+        ),
+        ("ray_address", 6379, "ray_address must be None or a string, got 6379"),
+    ],
+)
+def test_bad_execution_settings_name_the_field(field: str, value: Any, match: str) -> None:
+    with pytest.raises(ValueError, match=rf"^ExecutionParams\.{match}") as info:
+        ExecutionParams(**{field: value})
+    assert "\n" not in str(info.value)
+
+
+def test_execution_params_build_the_executor_they_name() -> None:
+    assert ExecutionParams().executor == EXECUTORS[0] == "serial"
+    serial = ExecutionParams().build(affine, CONTEXT)
+    assert isinstance(serial, SerialExecutor) and serial.map([1, 2]) == [4, 7]
+    settings = ExecutionParams("processes", n_workers=1, max_job_retries=0, job_timeout_seconds=9)
+    pool = settings.build(affine, CONTEXT)
+    assert isinstance(pool, ProcessExecutor)
+    assert (pool.n_workers, pool.max_retries, pool.job_timeout) == (1, 0, 9)
+    assert pool.worker_pids() == ()  # building one starts no process
+    pool.close()

@@ -154,11 +154,12 @@ def test_an_interrupted_sweep_ends_its_parent_killed(tmp_path: Path) -> None:
 def test_a_stopped_eant2_run_ends_killed_and_resumes_to_the_end(tmp_path: Path) -> None:
     """Ctrl-C during an EANT2 generation, whose CMA-ES jobs run in the serial executor (as in
     ``make paper``): the signal passes the executor, the run saves, ends KILLED with exit code
-    130, and ``resume=true`` finishes it. The toy algorithm has no executor in between; this
-    test is the one that a stop swallowed as a job's error (run FAILED, no last save) fails."""
+    130, and ``resume=true`` finishes it, on a process pool (where the jobs run is no part of
+    the checkpoint's identity). The toy algorithm has no executor in between; this test is the
+    one that a stop swallowed as a job's error (run FAILED, no last save) fails."""
     run_dir = tmp_path / "out"
     common = [
-        *("experiment=smoke", "algorithm=eant2", "algorithm.executor=serial"),
+        *("experiment=smoke", "algorithm=eant2", "execution=serial"),
         *("algorithm.generations=6", "algorithm.cma_max_iterations=500"),
         f"hydra.run.dir={run_dir}",
     ]
@@ -185,12 +186,20 @@ def test_a_stopped_eant2_run_ends_killed_and_resumes_to_the_end(tmp_path: Path) 
     assert logged == list(range(len(logged))) and len(logged) >= 2
 
     resumed = subprocess.run(
-        [*argv, "resume=true"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300
+        [*argv, "resume=true", "execution=processes", "execution.n_workers=2"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     (run,) = _runs(client)  # the same MLflow run, continued
     assert run.info.status == "FINISHED"
     _assert_complete(client, run, 6)
+    # the settings it started with, as MLflow params (immutable: a resume does not change them)
+    assert run.data.params["execution.executor"] == "serial"
+    assert "algorithm.executor" not in run.data.params
 
 
 def _wait_for_checkpoint(run_dir: Path, generation: int, process: subprocess.Popen[str]) -> None:

@@ -58,3 +58,25 @@ def test_registry_keeps_the_classes_a_state_holds() -> None:
     with pytest.raises(TypeError, match="state_classes of 'other' must be classes"):
         registry.register("other", _Params, (_Params, len))  # type: ignore[arg-type]
     assert "other" not in registry
+
+
+class _Pooled(_Constant):
+    """An algorithm whose jobs run somewhere: it takes ``execution`` beside its params."""
+
+    def __init__(self, params: _Params, execution: Any = "serial") -> None:
+        super().__init__(params)
+        self.execution = execution
+
+
+def test_execution_settings_go_only_to_an_algorithm_that_takes_them() -> None:
+    registry = Registry()
+    registry.register("constant", _Params)(_Constant)
+    registry.register("pooled", _Params, execution=True)(_Pooled)
+    assert (registry["constant"].execution, registry["pooled"].execution) == (False, True)
+    pooled = registry["pooled"].build("processes", scale=3.0)
+    assert isinstance(pooled, _Pooled) and pooled.execution == "processes"
+    assert pooled.params == _Params(3.0)
+    assert registry["pooled"].create(_Params()).execution == "serial"  # None: its default
+    assert registry["constant"].create(_Params(2.0)).params == _Params(2.0)
+    with pytest.raises(ValueError, match="'constant' runs its jobs in this process"):
+        registry["constant"].build("processes")

@@ -165,7 +165,7 @@ def serial(serial_run: subprocess.Popen[bytes], store: Path, cluster: Cluster) -
 
 
 def on_ray(cluster: Cluster) -> tuple[str, ...]:
-    return ("algorithm.executor=ray", f"algorithm.ray_address={cluster.address}")
+    return ("execution=ray", f"execution.ray_address={cluster.address}")
 
 
 @pytest.mark.slow  # starting a local Ray takes ~10 s
@@ -175,10 +175,11 @@ def test_a_local_ray_executor_gives_identical_results() -> None:
     (a file to a worker) no two Ray instances start at once."""
     from test_eant2 import run, summary
 
+    from eant2.executors import ExecutionParams
     from eant2.tasks.visual_servoing import load_task
 
     task = load_task()
-    _, history, final = run(task, seed=0, generations=2, executor="ray", n_workers=2)
+    _, history, final = run(task, 0, 2, ExecutionParams("ray", n_workers=2))
     _, serial_history, serial_final = run(task, seed=0, generations=2)
     assert history == serial_history and summary(final) == summary(serial_final)
 

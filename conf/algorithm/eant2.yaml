@@ -48,13 +48,4 @@ mutation_subnetwork_input_sd: 0.0
 mutation_remove_keeps_bias: false
 hidden_activation: tanh
 output_activation: identity
-# where the CMA-ES runs go: serial | processes (local pool of n_workers) | ray (ray_address,
-# e.g. "auto" for a cluster started with `ray start`; null = a local Ray with n_workers CPUs)
-executor: serial
-n_workers: 2
-ray_address: null
-# a job whose worker process dies is retried this many times, then the run fails
-max_job_retries: 2
-# processes executor: a CMA-ES job still running after this many seconds (worker start-up
-# included) is taken for hung, its workers killed and the job retried as above; null = no limit
-job_timeout_seconds: null
+# where the CMA-ES runs go is no parameter of the algorithm: conf/execution/ (execution=...)

@@ -50,6 +50,7 @@ from threadpoolctl import threadpool_limits
 
 from eant2.algorithm import EANT2, EANT2Params, EANT2State, population_metrics
 from eant2.cmaes import CMAESSettings, default_popsize, maximise
+from eant2.executors import EXECUTORS, ExecutionParams
 from eant2.genome import Genome, minimal
 from eant2.inputs import input_basis
 from eant2.mutation import MutationParams, mutate
@@ -195,13 +196,8 @@ def generation_time(
         seen.add(genome.structure_key())
         population.append(Individual(genome, -0.85))
     state = EANT2State(task, (1, 2, 3, 4), 5, tuple(population), 0)
-    params = EANT2Params(
-        population_size=population_size,
-        cma_max_iterations=max_iterations,
-        executor="processes",
-        n_workers=n_workers,
-    )
-    with EANT2(params) as algo:
+    params = EANT2Params(population_size=population_size, cma_max_iterations=max_iterations)
+    with EANT2(params, ExecutionParams("processes", n_workers=n_workers)) as algo:
         start = time.perf_counter()
         _, metrics = algo.step(state)
         wall = time.perf_counter() - start
@@ -249,7 +245,9 @@ COLUMNS = (
 )
 
 
-def reference_run(stem: Path, seed: int, generations: int, params: EANT2Params) -> None:
+def reference_run(
+    stem: Path, seed: int, generations: int, params: EANT2Params, execution: ExecutionParams
+) -> None:
     """The paper-setting run (module docstring); files are rewritten as it goes."""
     stem.parent.mkdir(parents=True, exist_ok=True)
     csv_path, json_path = stem.with_suffix(".csv"), stem.with_suffix(".json")
@@ -258,7 +256,7 @@ def reference_run(stem: Path, seed: int, generations: int, params: EANT2Params) 
     ).stdout.strip()
     task = load_task()
     started = time.perf_counter()
-    with threadpool_limits(limits=1), EANT2(params) as algo, csv_path.open("w") as out:
+    with threadpool_limits(limits=1), EANT2(params, execution) as algo, csv_path.open("w") as out:
         writer = csv.DictWriter(out, fieldnames=COLUMNS, extrasaction="ignore")
         writer.writeheader()
         clock = time.perf_counter()
@@ -277,6 +275,7 @@ def reference_run(stem: Path, seed: int, generations: int, params: EANT2Params) 
                 "seed": seed,
                 "git_commit": commit,
                 "params": dataclasses.asdict(params),
+                "execution": dataclasses.asdict(execution),
                 "generation": generation,
                 "metrics": row,
                 "genome": best.genome.to_dict(),
@@ -292,7 +291,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--reference", action="store_true", help="make the reference run")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--generations", type=int, default=15)
-    parser.add_argument("--executor", default="processes")
+    parser.add_argument("--executor", default="processes", choices=EXECUTORS)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--population", type=int, default=30, help="(smaller for a smoke test)")
     parser.add_argument("--max-iterations", type=int, default=500, help="(likewise)")
@@ -301,13 +300,9 @@ def main(argv: list[str] | None = None) -> int:
     if not args.reference:
         print(json.dumps(run(quick=False), indent=2))
         return 0
-    params = EANT2Params(
-        population_size=args.population,
-        cma_max_iterations=args.max_iterations,
-        executor=args.executor,
-        n_workers=args.workers,
-    )
-    reference_run(args.out, args.seed, args.generations, params)
+    params = EANT2Params(population_size=args.population, cma_max_iterations=args.max_iterations)
+    execution = ExecutionParams(args.executor, n_workers=args.workers)
+    reference_run(args.out, args.seed, args.generations, params, execution)
     return 0
 
 

@@ -69,9 +69,7 @@ class Setting:
 
 #: Small enough for seconds, large enough that every method's numbers move.
 SETTINGS: dict[str, Setting] = {
-    "eant2": Setting(
-        {"population_size": 4, "cma_max_iterations": 15, "executor": "serial"}, seed=0, steps=3
-    ),
+    "eant2": Setting({"population_size": 4, "cma_max_iterations": 15}, seed=0, steps=3),
     "fixed_cmaes": Setting({"max_evaluations": 3000, "max_iterations": 40}, seed=0, steps=3),
     "jacobian": Setting(),
     "neat": Setting({"pop_size": 30}, seed=0, steps=20),
