@@ -31,7 +31,8 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [resume, run_id, skip_recorded, hydra.launcher.n_jobs, tracking.uri, progress_seconds]
+        # what never changes a run's results: a sweep resumed on another executor finds its jobs
+        exclude_keys: [resume, run_id, skip_recorded, hydra.launcher.n_jobs, tracking.uri, progress_seconds, execution, execution.executor, execution.n_workers, execution.ray_address, execution.max_job_retries, execution.job_timeout_seconds]
   run:
     dir: outputs/${tracking.experiment_name}/${algorithm.name}/seed${seed}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:

@@ -117,6 +117,11 @@ def test_execution_settings_are_their_own_group_and_checked_there(registry: Regi
         _compose(["algorithm=eant2", "algorithm.executor=processes"])  # not the algorithm's
     with pytest.raises(ConfigCompositionException):
         _compose(["algorithm=eant2", "execution.bogus=1"])
+    # a sweep's job directories are not named by them: resumed elsewhere, it finds its jobs
+    excluded = set(cfg.hydra.job.config.override_dirname.exclude_keys)
+    assert {"execution", *(f"execution.{f.name}" for f in dataclasses.fields(ExecutionParams))} <= (
+        excluded
+    )
 
 
 def test_task_instantiates(registry: Registry) -> None:
