@@ -22,6 +22,7 @@ import pytest
 from matplotlib.axes import Axes
 from mlflow import MlflowClient
 from mlflow.entities import Metric
+from stores import empty_store
 from synthetic_runs import SyntheticExperiment, dataset_tags, log_synthetic_experiment
 
 from eant2.genome import Genome
@@ -52,7 +53,7 @@ pytestmark = [
 @pytest.fixture(scope="module")
 def store(tmp_path_factory: pytest.TempPathFactory) -> tuple[str, SyntheticExperiment]:
     folder = tmp_path_factory.mktemp("store")
-    uri = f"sqlite:///{folder / 'mlflow.db'}"
+    uri = empty_store(folder / "mlflow.db")
     logged = log_synthetic_experiment(uri, "quick", neat_seeds=(0, 1), neat_generations=2000)
     client = MlflowClient(uri)
     client.create_experiment("empty", (folder / "empty").as_uri())
@@ -115,7 +116,7 @@ def test_selection_by_parent_algorithm_and_status(store: tuple[str, SyntheticExp
 
 def test_latest_selects_the_newest_sweep_only(tmp_path: Path) -> None:
     """`make reproduce` run twice into one store reports the sweep it just ran."""
-    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    uri = empty_store(tmp_path / "mlflow.db")
     small = dict(eant2_seeds=(0,), eant2_generations=3, neat_seeds=(), baseline_seeds=(0,))
     log_synthetic_experiment(uri, "quick", failed=None, **small)
     newer = log_synthetic_experiment(uri, "quick", failed=None, **small)
@@ -130,7 +131,7 @@ def test_latest_selects_the_newest_sweep_only(tmp_path: Path) -> None:
 def test_runs_of_two_data_sets_are_never_pooled(tmp_path: Path) -> None:
     """A run without the ``dataset`` tag is a v1 run that counts EANT2 from generation
     1; the report refuses v1 and v2 runs together, in one line that says how to choose."""
-    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    uri = empty_store(tmp_path / "mlflow.db")
     small: dict[str, Any] = dict(
         eant2_seeds=(0,), eant2_generations=3, neat_seeds=(), baseline_seeds=(0,), failed=None
     )

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 from mlflow import MlflowClient
+from stores import empty_store
 
 from pipelines.report import cmapage
 
@@ -17,7 +18,7 @@ LOGGED = {  # run -> per step: std, cap, other, condition
 
 
 def _store(tmp_path: Path) -> tuple[MlflowClient, pd.DataFrame]:
-    client = MlflowClient(f"sqlite:///{tmp_path / 'mlflow.db'}")
+    client = MlflowClient(empty_store(tmp_path / "mlflow.db"))
     experiment = client.create_experiment("cma")
     rows = []
     for name, steps in LOGGED.items():

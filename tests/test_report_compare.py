@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from mlflow import MlflowClient
+from stores import empty_store
 from synthetic_runs import SyntheticExperiment, SyntheticRun, log_synthetic_experiment
 
 from pipelines.report import build as report
@@ -32,7 +33,7 @@ NEAT_GENERATIONS = 2000
 
 @pytest.fixture(scope="module")
 def store(tmp_path_factory: pytest.TempPathFactory) -> tuple[str, SyntheticExperiment]:
-    uri = f"sqlite:///{tmp_path_factory.mktemp('store') / 'mlflow.db'}"
+    uri = empty_store(tmp_path_factory.mktemp("store") / "mlflow.db")
     logged = log_synthetic_experiment(
         uri,
         "paper",

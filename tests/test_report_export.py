@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from stores import empty_store
 
 from pipelines.report import export
 from pipelines.report.data import Selection, load_experiment, open_client
@@ -27,7 +28,7 @@ def test_thin_keeps_short_runs_whole_and_long_runs_log_spaced() -> None:
 
 
 def test_history_table_has_every_run_and_the_logged_values(tmp_path: Path) -> None:
-    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    uri = empty_store(tmp_path / "mlflow.db")
     logged = log_synthetic_experiment(
         uri, "x", eant2_seeds=(0, 1), neat_seeds=(0,), neat_generations=3000, baseline_seeds=(0,)
     )

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mlflow import MlflowClient
+from stores import empty_store
 from synthetic_runs import log_synthetic_experiment
 
 from pipelines.report import build as report
@@ -26,7 +27,7 @@ def test_variants_of_one_method_are_grouped_apart(tmp_path: Path) -> None:
     """EANT2 by the paper's rule and with the sd1 deviation are two groups of the
     report (tag ``variant``), each compared with the paper's EANT2 numbers; runs without a
     variant stay grouped by algorithm alone."""
-    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    uri = empty_store(tmp_path / "mlflow.db")
     logged = log_synthetic_experiment(
         uri, "paper", eant2_seeds=(0, 1, 2, 3), eant2_generations=5, neat_seeds=(), failed=None
     )
