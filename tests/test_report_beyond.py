@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from mlflow import MlflowClient
+from stores import empty_store
 
 from eant2 import evaluate
 from pipelines.report import beyond, beyond_data, cmapage, servo_page
@@ -50,6 +51,7 @@ def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
 @pytest.fixture(scope="module")
 def store(tmp_path_factory: pytest.TempPathFactory) -> tuple[str, Path]:
     folder = tmp_path_factory.mktemp("smoke")
+    empty_store(folder / "mlflow.db")  # the runs find a migrated store (not what is tested here)
     sweep = "algorithm=eant2,neat,jacobian,no_move"
     _run(["-m", "pipelines.run", "-m", sweep, "experiment=smoke", "seed=0,1"], folder)
     tiny = ["algorithm.generations=1", "algorithm.max_evaluations=2000"]

@@ -20,10 +20,10 @@ whether or not the selection has runs of them.
 
 Only runs of data set v2 are scored (the test sets are v2's family); otherwise ``Beyond.notes``
 says why and the frames are empty. A run without a controller file, or with one that cannot be
-read, is left out and named in the notes. What a controller scores is cached per run
-(``cache_dir``: by default ``.report-cache/`` beside a sqlite store), keyed by the checksums of
-the controller file, of the data sets and of the modules that score it (``_CODE``): a cached
-figure is recomputed when any of them changes.
+read, is left out and named in the notes. What a controller scores is cached per run, and what a
+named policy scores per name (``cache_dir``: by default ``.report-cache/`` beside a sqlite
+store), keyed by the checksums of the controller file (or the name), of the data sets and of
+the modules that score it (``_CODE``): a cached figure is recomputed when any of them changes.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ import json
 import os
 import sys
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -187,31 +187,55 @@ def cached_score(
 ) -> dict[str, Any]:
     """``score`` of a run's controller, from ``folder/<run id>.json`` when its key matches."""
     blob = json.dumps(controller.data, sort_keys=True).encode()
+
+    def compute() -> dict[str, Any]:
+        loaded_controller = _load(controller)
+        task = loaded[DATASET].task
+        shape = (loaded_controller.n_inputs, loaded_controller.n_outputs)
+        if shape != (task.n_inputs, task.n_outputs):
+            raise ValueError(
+                f"{loaded_controller.kind} has {shape[0]} inputs and {shape[1]} outputs; the "
+                f"benchmark needs {task.n_inputs} and {task.n_outputs}"
+            )
+        return score(closedloop.from_controller(loaded_controller.controller), loaded)
+
+    key = {"controller": hashlib.sha256(blob).hexdigest()}
+    return _cached(folder / f"{controller.run_id}.json", key, loaded, compute)
+
+
+def cached_reference(name: str, loaded: Mapping[str, Scenario], folder: Path) -> dict[str, Any]:
+    """``score`` of the named policy ``name`` (``evaluate.NAMED``), from
+    ``folder/<name>.json`` when its key matches: the same for every report of the data sets."""
+    key = {"policy": name}
+    return _cached(
+        folder / f"{name}.json", key, loaded, lambda: score(evaluate.NAMED[name], loaded)
+    )
+
+
+def _cached(
+    path: Path,
+    what: dict[str, str],
+    loaded: Mapping[str, Scenario],
+    compute: Callable[[], dict[str, Any]],
+) -> dict[str, Any]:
+    """The figures cached at ``path`` when their key (``what``, the data sets, the scoring
+    code, steps and dampings) matches; else ``compute()``, written there."""
     key = {
-        "controller": hashlib.sha256(blob).hexdigest(),
+        **what,
         "data": {name: s.task.sha256 for name, s in loaded.items()},
         "code": _code_checksum(),
         "steps": STEPS,
         "dampings": list(DAMPINGS),
     }
-    path = folder / f"{controller.run_id}.json"
     try:
         cached = json.loads(path.read_text())
         if cached.get("key") == key:
             return dict(cached["figures"])
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         pass  # no cache, or a broken one: computed afresh and rewritten
-    loaded_controller = _load(controller)
-    task = loaded[DATASET].task
-    shape = (loaded_controller.n_inputs, loaded_controller.n_outputs)
-    if shape != (task.n_inputs, task.n_outputs):
-        raise ValueError(
-            f"{loaded_controller.kind} has {shape[0]} inputs and {shape[1]} outputs; the "
-            f"benchmark needs {task.n_inputs} and {task.n_outputs}"
-        )
-    figures = score(closedloop.from_controller(loaded_controller.controller), loaded)
+    figures = compute()
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        path.parent.mkdir(parents=True, exist_ok=True)
         partial = path.with_name(f".{path.name}.partial")
         partial.write_text(json.dumps({"key": key, "figures": figures}))
         os.replace(partial, path)
@@ -284,8 +308,8 @@ def collect(
         loop_rows += rows
         one_rows.append(one)
         kept.append(c)
-    for name, policy in evaluate.NAMED.items():
-        rows, one = _rows(name, None, "", score(policy, loaded))
+    for name in evaluate.NAMED:
+        rows, one = _rows(name, None, "", cached_reference(name, loaded, folder))
         loop_rows += rows
         one_rows.append(one)
     rank = {a: i for i, a in enumerate(order(r["algorithm"] for r in one_rows))}
