@@ -18,6 +18,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 from mlflow import MlflowClient
 from pipeline_toy import ROOT
+from stores import empty_store
 
 from eant2.protocol import Registry
 from pipelines import records
@@ -109,6 +110,7 @@ def _run(cwd: Path, *overrides: str) -> subprocess.CompletedProcess[str]:
 def test_one_job_of_each_kind_runs_end_to_end_from_the_command_line(tmp_path: Path) -> None:
     """The sweep as ``make ablation`` types it, narrowed to one job and a tiny size: a sparse
     start (18 genes at generation 0) and a fixed network; again with resume=true, nothing new."""
+    empty_store(tmp_path / "mlflow.db")  # the run finds a migrated store (not what is tested here)
     sweep = [f"hydra.sweep.dir={tmp_path / 'sweep'}", "resume=true", "seed=5"]
     tiny = ["algorithm.generations=1", "algorithm.population_size=2"]
     eant2 = ["run=ablation_sparse_start", *tiny, "algorithm.cma_max_iterations=3"]

@@ -11,6 +11,7 @@ import onnxruntime
 import pytest
 from mlflow.tracking import MlflowClient
 from pipeline_toy import run_module
+from stores import empty_store
 
 from eant2.genome import Genome
 from eant2.network import compile
@@ -19,6 +20,7 @@ pytestmark = pytest.mark.timeout(600)
 
 
 def test_eant2_balances_cartpole_and_its_network_exports_to_onnx(tmp_path: Path) -> None:
+    empty_store(tmp_path / "mlflow.db")  # the run finds a migrated store (not what is tested here)
     args = ("task=gym", "task.env_id=CartPole-v1", "algorithm=eant2", "seed=1")
     result = run_module(tmp_path, "pipelines.run", *args)
     assert result.returncode == 0, result.stderr[-3000:]

@@ -10,11 +10,13 @@ from pathlib import Path
 import pytest
 from mlflow.tracking import MlflowClient
 from pipeline_toy import run_module
+from stores import empty_store
 
 pytestmark = pytest.mark.timeout(600)
 
 
 def test_eant2_solves_the_double_pole_and_its_network_replays(tmp_path: Path) -> None:
+    empty_store(tmp_path / "mlflow.db")  # the run finds a migrated store (not what is tested here)
     result = run_module(
         tmp_path,
         "pipelines.run",

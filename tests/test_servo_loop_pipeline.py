@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from mlflow.tracking import MlflowClient
 from pipeline_toy import run_module
+from stores import empty_store
 
 from eant2.tasks import closedloop
 from eant2.tasks.visual_servoing import load_task
@@ -21,6 +22,7 @@ STEPS = "4"
 
 
 def test_eant2_trains_on_the_loop_and_its_genome_replays(tmp_path: Path) -> None:
+    empty_store(tmp_path / "mlflow.db")  # the run finds a migrated store (not what is tested here)
     result = run_module(
         tmp_path,
         "pipelines.run",
