@@ -64,7 +64,7 @@ def _measure(pop_size: int, warmup: int, measured: int, retain: bool) -> dict[st
 
 def run(quick: bool) -> dict[str, Any]:
     """Both settings at each population, interleaved; medians over the repeats."""
-    warmup, measured, repeats = (5, 20, 1) if quick else (100, 300, 3)
+    warmup, measured, repeats = (2, 5, 1) if quick else (100, 300, 3)
     figures: dict[str, Any] = {"warmup": warmup, "measured": measured, "repeats": repeats}
     for pop in POPULATIONS:
         rows: dict[str, list[dict[str, Any]]] = {"default": [], "retain": []}

@@ -39,7 +39,7 @@ def _store(folder: Path, steps: int) -> tuple[str, str]:
 
 
 def run(quick: bool) -> dict[str, Any]:
-    steps = 2_000 if quick else 30_000
+    steps = 500 if quick else 30_000
     with tempfile.TemporaryDirectory() as folder:
         uri, run_id = _store(Path(folder), steps)
         client = open_client(uri)

@@ -2,7 +2,7 @@
 
 One ``log_metrics`` call costs milliseconds, so logging 100,000 NEAT generations one call
 at a time would cost longer than the run. The stream is NEAT-like: the six protocol metrics plus
-``wall_time_s`` per generation, 10,000 generations (1,000 in quick mode), into a fresh SQLite store
+``wall_time_s`` per generation, 10,000 generations (400 in quick mode), into a fresh SQLite store
 in a temporary directory. ``batched`` flushes every ``flush_every`` generations, as the pipeline
 does every ``save_seconds`` (5 s of ~25 ms NEAT generations = 200); ``per_call`` writes each
 generation with its own ``log_batch`` call, timed on a sample (the cost per call is flat).
@@ -42,8 +42,8 @@ def _metrics(generation: int) -> dict[str, float]:
 
 
 def run(quick: bool) -> dict[str, Any]:
-    generations = 1_000 if quick else 10_000
-    sample = 100 if quick else 500
+    generations = 400 if quick else 10_000
+    sample = 20 if quick else 500
     flush_every = 200
     with tempfile.TemporaryDirectory() as tmp:
         uri = f"sqlite:///{Path(tmp) / 'bench.db'}"
