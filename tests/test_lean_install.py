@@ -5,7 +5,9 @@ the report), NEAT, Ray and the server driver are extras, so a fresh venv with th
 no extras runs the README's quick start and cannot import MLflow. ``python -m build`` makes a
 wheel and an sdist that install and pass the quick start the same way. Versions come from the
 lock (as constraints, so the check does not move with the day's releases); packages come from
-the package index, as for any user.
+the package index, as for any user. Only ``pip install .`` is pip's: ``python -m build`` makes its
+isolated build environments with uv, and uv puts the wheel and the sdist in place (``make install``
+puts uv beside this Python), so those steps cost seconds rather than pip's minutes.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import venv
 from pathlib import Path
 
 import pytest
+from services import tool
 from test_api import check_quick_start_output, quick_start
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -45,6 +48,15 @@ def _pip(python: Path, *args: str) -> None:
         text=True,
         timeout=900,
     )
+    assert done.returncode == 0, done.stderr[-3000:]
+
+
+def _uv_reinstall(python: Path, built: Path) -> None:
+    """Replace the package alone by ``built`` (a wheel or an sdist), as ``pip --force-reinstall
+    --no-deps`` would."""
+    uv = tool("uv", "make install puts uv (requirements/tools.txt) beside this Python")
+    argv = [uv, "pip", "install", "--quiet", "--python", str(python), "--reinstall", "--no-deps"]
+    done = subprocess.run([*argv, str(built)], capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
 
 
@@ -86,7 +98,7 @@ def test_pip_install_dot_then_the_wheel_and_the_sdist_run_the_quick_start(tmp_pa
         assert done.returncode != 0, f"{extra} is importable after the lean install"
     dist = tmp_path / "dist"
     done = subprocess.run(
-        [sys.executable, "-m", "build", "--outdir", str(dist), str(source)],
+        [sys.executable, "-m", "build", "--installer", "uv", "--outdir", str(dist), str(source)],
         capture_output=True,
         text=True,
         timeout=900,
@@ -95,5 +107,5 @@ def test_pip_install_dot_then_the_wheel_and_the_sdist_run_the_quick_start(tmp_pa
     (wheel,) = dist.glob("eant2-*.whl")
     (sdist,) = dist.glob("eant2-*.tar.gz")
     for built in (wheel, sdist):
-        _pip(python, "--force-reinstall", "--no-deps", str(built))
+        _uv_reinstall(python, built)
         _quick_start(python, tmp_path)
