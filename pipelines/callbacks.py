@@ -10,7 +10,8 @@ Hydra skips ``on_multirun_end`` when a job fails (its sweeper re-raises the job'
 batch) or a signal stops the sweep; ``pipelines.run.main`` then calls ``end_open_parent``, so
 the parent never stays RUNNING: FAILED, or KILLED for a signal.
 
-Configured in ``conf/config.yaml``: ``hydra.callbacks.tracking._target_``.
+Configured in ``conf/config.yaml``: ``hydra.callbacks.tracking._target_``. MLflow is imported
+only when a sweep starts or ends, so a bad command line fails before it loads.
 """
 
 from __future__ import annotations
@@ -23,8 +24,6 @@ from typing import Any
 
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
-
-from pipelines.tracking import PARENT_FILE, Retry, git_commit, prepare_store
 
 log = logging.getLogger(__name__)
 
@@ -40,6 +39,8 @@ class TrackingCallback(Callback):
     """Store created once, one parent run per sweep (see the module docstring)."""
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        from pipelines.tracking import PARENT_FILE, Retry, git_commit, prepare_store
+
         for name in BLAS_THREADS:
             os.environ.setdefault(name, "1")
         tracking = config.tracking
@@ -94,6 +95,8 @@ def end_open_parent(status: str) -> None:
 
 def _end_parent(config: DictConfig, status: str | None) -> None:
     """Mark the sweep's parent run ``status``, or (None) by its children: FINISHED if all are."""
+    from pipelines.tracking import PARENT_FILE, Retry, prepare_store
+
     path = _sweep_dir(config) / PARENT_FILE
     if path.is_file():
         tracking = config.tracking

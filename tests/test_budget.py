@@ -26,8 +26,8 @@ def test_closest_hidden_matches_the_size_and_prefers_the_smaller_on_a_tie() -> N
         budget.closest_hidden(float("nan"))
 
 
-def test_budget_is_the_mean_over_paper_rule_runs_at_generation_15(tmp_path: Path) -> None:
-    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+def test_budget_is_the_mean_over_paper_rule_runs_at_generation_15(migrated_store: Path) -> None:
+    uri = f"sqlite:///{migrated_store}"
     logged = log_synthetic_experiment(
         uri, "paper", eant2_seeds=(0, 1, 2), neat_seeds=(0,), baseline_seeds=(0,), failed=None
     )

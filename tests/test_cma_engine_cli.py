@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from mlflow import MlflowClient
 from pipeline_toy import ROOT
 
@@ -26,6 +27,7 @@ def _pipelines_run(tmp_path: Path, *overrides: str) -> subprocess.CompletedProce
     )
 
 
+@pytest.mark.usefixtures("migrated_store")
 def test_eant2_with_the_cholesky_engine_improves_on_its_generation_0(tmp_path: Path) -> None:
     result = _pipelines_run(
         tmp_path, "algorithm=eant2", "experiment=smoke", "algorithm.cma_engine=cholesky", "seed=0"

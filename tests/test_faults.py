@@ -143,6 +143,7 @@ def test_data_file_missing_tampered_or_foreign_is_refused_before_any_run(tmp_pat
 
 
 @pytest.mark.slow
+@pytest.mark.usefixtures("migrated_store")
 def test_foreign_checkpoint_is_refused_and_left_unchanged(tmp_path: Path) -> None:
     for algorithm in ("no_move", "jacobian"):
         done = _run(tmp_path, f"algorithm={algorithm}", f"hydra.run.dir={tmp_path / algorithm}")

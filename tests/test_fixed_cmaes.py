@@ -215,6 +215,7 @@ def test_the_artifact_is_a_genome_json_scoring_the_best_fitness(task: VisualServ
     assert artifact["best.json"] == {"fitness": state.fitness, "runs": 1, "evaluations": 681}
 
 
+@pytest.mark.usefixtures("migrated_store")
 def test_smoke_run_through_the_cli_improves_on_no_movement_and_its_first_step(
     task: VisualServoing, tmp_path: Path
 ) -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib.metadata
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -54,6 +55,7 @@ def _assert_complete(client: MlflowClient, run: Run, generations: int) -> None:
         assert steps == expected, (run.data.tags.get("algorithm"), key, steps)
 
 
+@pytest.mark.usefixtures("migrated_store")
 def test_a_run_logs_params_tags_metrics_and_artifacts(tmp_path: Path) -> None:
     result = run_cli(tmp_path, "seed=4", "algorithm.generations=5", "algorithm.scale=2.0")
     assert result.returncode == 0, result.stderr
@@ -79,6 +81,7 @@ def test_a_run_logs_params_tags_metrics_and_artifacts(tmp_path: Path) -> None:
     assert (tmp_path / "mlartifacts").is_dir()  # next to the store, not in the repository
 
 
+@pytest.mark.usefixtures("migrated_store")
 def test_basic_sweep_makes_children_of_one_parent(tmp_path: Path) -> None:
     result = run_cli(tmp_path, "-m", "seed=0,1,2", "algorithm.generations=3")
     assert result.returncode == 0, result.stderr
@@ -97,6 +100,7 @@ def test_basic_sweep_makes_children_of_one_parent(tmp_path: Path) -> None:
     assert len(finals) == 3
 
 
+@pytest.mark.usefixtures("migrated_store")
 def test_a_resumed_sweep_starts_the_jobs_it_never_reached_and_tags_the_variant(
     tmp_path: Path,
 ) -> None:
@@ -120,6 +124,7 @@ def test_a_resumed_sweep_starts_the_jobs_it_never_reached_and_tags_the_variant(
         _assert_complete(client, child, 3)
 
 
+@pytest.mark.usefixtures("migrated_store")
 def test_a_failed_job_fails_the_sweep_parent_and_the_others_still_run(tmp_path: Path) -> None:
     # Hydra never calls on_multirun_end when a job fails; the parent must not stay RUNNING.
     result = run_cli(tmp_path, "-m", "algorithm.fail_at=1,-1", "algorithm.generations=3")
@@ -132,6 +137,7 @@ def test_a_failed_job_fails_the_sweep_parent_and_the_others_still_run(tmp_path: 
     assert statuses == {"1": "FAILED", "-1": "FINISHED"}  # the job after the failure ran
 
 
+@pytest.mark.usefixtures("migrated_store")
 @pytest.mark.slow
 def test_an_interrupted_sweep_ends_its_parent_killed(tmp_path: Path) -> None:
     sweep = tmp_path / "sweep"
@@ -150,6 +156,7 @@ def test_an_interrupted_sweep_ends_its_parent_killed(tmp_path: Path) -> None:
     assert [r.info.status for r in runs if r != parent] == ["KILLED"]  # seed 1 never started
 
 
+@pytest.mark.usefixtures("migrated_store")
 @pytest.mark.slow
 def test_a_stopped_eant2_run_ends_killed_and_resumes_to_the_end(tmp_path: Path) -> None:
     """Ctrl-C during an EANT2 generation, whose CMA-ES jobs run in the serial executor (as in
@@ -210,15 +217,19 @@ COMMON = ["seed=7", "algorithm.generations=8", "algorithm.sleep_seconds=0.25"]
 
 
 @pytest.fixture(scope="module")
-def undisturbed(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[tuple[int, float]]]:
+def undisturbed(
+    tmp_path_factory: pytest.TempPathFactory, store_template: Path
+) -> dict[str, list[tuple[int, float]]]:
     """Histories of the run the interrupted ones must reproduce (wall time aside)."""
     reference = tmp_path_factory.mktemp("reference")
+    shutil.copyfile(store_template, reference / "mlflow.db")
     assert run_cli(reference, *COMMON).returncode == 0
     client = _client(reference)
     run_id = _runs(client)[0].info.run_id
     return {k: _history(client, run_id, k) for k in METRICS if k != "wall_time_s"}
 
 
+@pytest.mark.usefixtures("migrated_store")
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
 def test_interrupted_run_resumes_to_the_same_history(
@@ -253,6 +264,7 @@ def test_interrupted_run_resumes_to_the_same_history(
         assert _history(client, run.info.run_id, key) == points, key
 
 
+@pytest.mark.usefixtures("migrated_store")
 def test_resume_without_a_run_fails_with_one_line(tmp_path: Path) -> None:
     result = run_cli(tmp_path, f"hydra.run.dir={tmp_path / 'empty'}", "resume=true")
     assert result.returncode == 2
@@ -318,7 +330,7 @@ def test_joblib_sweep_into_a_fresh_sqlite_store(tmp_path: Path) -> None:
         assert "config.yaml" in artifacts
         if hasattr(registry[child.data.tags["algorithm"]].factory, "controller_artifact"):
             assert client.list_artifacts(child.info.run_id, "best")  # e.g. best/neat_genome.json
-        if name in learners:
+        if name in learners and child.data.tags["seed"] == "0":  # one file of each kind
             _score_saved_genome(client, child, name, best[-1], tmp_path)
 
 
@@ -346,6 +358,7 @@ def _score_saved_genome(
     assert summarize(load_task()).train.no_move < figures["train_fitness"] <= 0
 
 
+@pytest.mark.usefixtures("migrated_store")
 @pytest.mark.slow
 def test_used_directory_or_corrupt_checkpoint_is_refused_unchanged(tmp_path: Path) -> None:
     run_dir = tmp_path / "out"

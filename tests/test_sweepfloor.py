@@ -25,6 +25,7 @@ def test_pycma_seconds_interpolates_and_refuses_sizes_it_did_not_measure() -> No
 
 
 @pytest.mark.slow
+@pytest.mark.usefixtures("migrated_store")
 def test_floor_of_a_smoke_sweep(tmp_path: Path) -> None:
     env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
     sweep = [

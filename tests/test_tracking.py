@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import shutil
 import signal
 import socket
 import sqlite3
@@ -260,7 +261,9 @@ def _log_dataset_at_once(uri: str, run_id: str, barrier: Any, answers: Any) -> N
 
 
 @pytest.mark.slow
-def test_jobs_logging_one_new_data_set_at_once_all_succeed(tmp_path: Path) -> None:
+def test_jobs_logging_one_new_data_set_at_once_all_succeed(
+    tmp_path: Path, store_template: Path
+) -> None:
     """8 processes released by one barrier log the same new data set into one SQLite store.
 
     Without ``log_dataset``'s second try, ``log_inputs`` here fails in most rounds (measured:
@@ -271,7 +274,8 @@ def test_jobs_logging_one_new_data_set_at_once_all_succeed(tmp_path: Path) -> No
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(["mlflow", __name__])
     for round_ in range(rounds):
-        uri = f"sqlite:///{tmp_path / f'race{round_}.db'}"
+        db = Path(shutil.copyfile(store_template, tmp_path / f"race{round_}.db"))
+        uri = f"sqlite:///{db}"
         client = MlflowClient(uri)
         experiment_id = client.create_experiment("race")
         run_ids = [client.create_run(experiment_id).info.run_id for _ in range(jobs)]
@@ -302,16 +306,20 @@ def test_flatten_gives_dotted_params() -> None:
 
 
 @pytest.fixture
-def store(tmp_path: Path) -> tuple[MlflowClient, str, str]:
-    uri = f"sqlite:///{tmp_path / 'sub' / 'mlflow.db'}"
+def store(tmp_path: Path, store_template: Path) -> tuple[MlflowClient, str, str]:
+    """Experiment ``test`` in a copy of the migrated template store."""
+    (tmp_path / "sub").mkdir()
+    db = shutil.copyfile(store_template, tmp_path / "sub" / "mlflow.db")
+    uri = f"sqlite:///{db}"
     client, experiment_id = prepare_store(uri, "test", None, Retry())
     return client, experiment_id, uri
 
 
 def test_prepare_store_is_idempotent_and_keeps_artifacts_next_to_the_store(
-    store: tuple[MlflowClient, str, str], tmp_path: Path
+    tmp_path: Path,
 ) -> None:
-    client, experiment_id, uri = store
+    uri = f"sqlite:///{tmp_path / 'sub' / 'mlflow.db'}"  # a fresh store, in a new folder
+    client, experiment_id = prepare_store(uri, "test", None, Retry())
     _, same_id = prepare_store(uri, "test", None, Retry())
     assert same_id == experiment_id
     location = client.get_experiment(experiment_id).artifact_location
@@ -415,11 +423,13 @@ def _free_port() -> int:
 
 
 @pytest.fixture
-def mlflow_server(tmp_path: Path) -> Iterator[str]:
-    """``mlflow server`` on 127.0.0.1 with a SQLite backend; killed at the end."""
+def mlflow_server(tmp_path: Path, store_template: Path) -> Iterator[str]:
+    """``mlflow server`` on 127.0.0.1 with a SQLite backend (a copy of the migrated template);
+    killed at the end."""
     port = _free_port()
     root = tmp_path / "server"
     root.mkdir()
+    shutil.copyfile(store_template, root / "server.db")
     server = subprocess.Popen(
         [
             *(sys.executable, "-m", "mlflow", "server", "--host", "127.0.0.1"),
@@ -483,6 +493,7 @@ def test_a_sweep_against_a_real_mlflow_server(mlflow_server: str, tmp_path: Path
 
 
 @pytest.mark.slow
+@pytest.mark.usefixtures("migrated_store")
 def test_eight_parallel_jobs_on_one_sqlite_store_lose_nothing(tmp_path: Path) -> None:
     """8 workers write every generation (no batching across generations) into one store."""
     generations = 60
@@ -527,8 +538,8 @@ class _AnswerLost:
         return run
 
 
-def test_a_retried_run_creation_never_makes_a_second_run(tmp_path: Path) -> None:
-    client = MlflowClient(f"sqlite:///{tmp_path / 'mlflow.db'}")
+def test_a_retried_run_creation_never_makes_a_second_run(migrated_store: Path) -> None:
+    client = MlflowClient(f"sqlite:///{migrated_store}")
     experiment_id = client.create_experiment("once")
     flaky = _AnswerLost(client)
     run_id = create_run(

@@ -8,6 +8,7 @@ stopped by that session alone.
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import urllib.request
@@ -29,8 +30,10 @@ def _answers(url: str, server: Service) -> bool:
         return False
 
 
-def test_make_ui_prints_the_runs_table_of_the_experiment_and_serves_it(tmp_path: Path) -> None:
-    store = f"sqlite:///{tmp_path / 'mlflow.db'}"
+def test_make_ui_prints_the_runs_table_of_the_experiment_and_serves_it(
+    tmp_path: Path, migrated_store: Path
+) -> None:
+    store = f"sqlite:///{migrated_store}"
     client = MlflowClient(tracking_uri=store)
     client.create_experiment("other")
     wanted = client.create_experiment("quick")
@@ -48,7 +51,7 @@ def test_make_ui_prints_the_runs_table_of_the_experiment_and_serves_it(tmp_path:
         server.stop()
 
 
-def test_a_missing_store_or_experiment_is_one_line(tmp_path: Path) -> None:
+def test_a_missing_store_or_experiment_is_one_line(tmp_path: Path, store_template: Path) -> None:
     missing = subprocess.run(
         [sys.executable, "-m", "pipelines.ui", "--store", f"sqlite:///{tmp_path / 'none.db'}"],
         capture_output=True,
@@ -61,7 +64,7 @@ def test_a_missing_store_or_experiment_is_one_line(tmp_path: Path) -> None:
         missing.stderr.strip()
         == f"error: no MLflow store at {tmp_path / 'none.db'} (run make reproduce first)"
     )
-    store = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    store = f"sqlite:///{shutil.copyfile(store_template, tmp_path / 'mlflow.db')}"
     MlflowClient(tracking_uri=store).create_experiment("paper")
     absent = subprocess.run(
         [sys.executable, "-m", "pipelines.ui", "--store", store, "--experiment", "quick"],
