@@ -438,6 +438,7 @@ def mlflow_server(tmp_path: Path, store_template: Path) -> Iterator[str]:
             *("--artifacts-destination", str(root / "artifacts")),
         ],
         cwd=root,
+        env=os.environ | {"MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"},  # no GenAI job runner
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         start_new_session=True,
