@@ -304,7 +304,8 @@ def test_joblib_sweep_into_a_fresh_sqlite_store(tmp_path: Path) -> None:
         (a, s) for a in algorithms for s in ("0", "1")
     }
     registry = load_methods()
-    figures = summarize(load_task()).train
+    task = load_task()
+    figures = summarize(task).train  # once: its best linear controller takes a CMA-ES run
     expected = {"jacobian": figures.jacobian, "no_move": figures.no_move}
     for child in children:
         assert child.info.status == "FINISHED"
@@ -312,7 +313,7 @@ def test_joblib_sweep_into_a_fresh_sqlite_store(tmp_path: Path) -> None:
         name = child.data.tags["algorithm"]
         assert child.data.tags["generation_offset"] == ("0" if name == "eant2" else "1")
         assert child.data.tags["dataset"] == "v2" and child.data.params["task.dataset"] == "v2"
-        assert child.data.tags["dataset_sha256"] == load_task().sha256
+        assert child.data.tags["dataset_sha256"] == task.sha256
         # the numeric stack and the lock it came from (pipelines.versions)
         assert child.data.tags["version.numpy"] == np.__version__
         assert child.data.tags["version.cma"] == importlib.metadata.version("cma")
@@ -320,7 +321,7 @@ def test_joblib_sweep_into_a_fresh_sqlite_store(tmp_path: Path) -> None:
         assert child.data.tags["blas"] == versions.blas() != "unknown"
         (used,) = client.get_run(child.info.run_id).inputs.dataset_inputs
         assert used.dataset.name == "visual_servoing-v2"
-        assert used.dataset.digest == load_task().sha256[:12]
+        assert used.dataset.digest == task.sha256[:12]
         best = [v for _, v in _history(client, child.info.run_id, "best_fitness")]
         if name in learners:
             assert best[-1] > best[0] and best[-1] > figures.no_move, (name, best)
@@ -331,15 +332,15 @@ def test_joblib_sweep_into_a_fresh_sqlite_store(tmp_path: Path) -> None:
         if hasattr(registry[child.data.tags["algorithm"]].factory, "controller_artifact"):
             assert client.list_artifacts(child.info.run_id, "best")  # e.g. best/neat_genome.json
         if name in learners and child.data.tags["seed"] == "0":  # one file of each kind
-            _score_saved_genome(client, child, name, best[-1], tmp_path)
+            _score_saved_genome(client, child, name, best[-1], figures.no_move, tmp_path)
 
 
 def _score_saved_genome(
-    client: MlflowClient, run: Run, name: str, best: float, tmp_path: Path
+    client: MlflowClient, run: Run, name: str, best: float, no_move: float, tmp_path: Path
 ) -> None:
     """``python -m eant2.evaluate best/<genome>.json --json`` as a user types it, on the file
     the run logged: its training fitness is the run's best (EANT2), a finite improvement on no
-    movement (NEAT's best of all generations)."""
+    movement ``no_move`` (NEAT's best of all generations)."""
     file = {"eant2": "genome.json", "neat": "neat_genome.json"}[name]
     folder = tmp_path / "downloads" / run.info.run_id
     folder.mkdir(parents=True)
@@ -355,7 +356,7 @@ def _score_saved_genome(
     assert figures["kind"] == {"eant2": "EANT2 genome", "neat": "NEAT genome"}[name]
     if name == "eant2":
         assert figures["train_fitness"] == pytest.approx(best, abs=1e-9)
-    assert summarize(load_task()).train.no_move < figures["train_fitness"] <= 0
+    assert no_move < figures["train_fitness"] <= 0
 
 
 @pytest.mark.usefixtures("migrated_store")
