@@ -39,6 +39,7 @@ from mlflow.exceptions import MlflowException
 
 from eant2.parallel import process_context
 from pipelines.retry import Retry, StoreError, is_duplicate_key, is_transient
+from pipelines.store_uri import sqlite_path
 
 __all__ = [
     "MAX_BATCH",
@@ -62,13 +63,6 @@ log = logging.getLogger(__name__)
 
 #: MLflow accepts at most 1000 metrics per ``log_batch`` request.
 MAX_BATCH = 1000
-
-
-def sqlite_path(uri: str) -> Path | None:
-    """The database file of a ``sqlite:///`` URI (relative to the working directory), else None."""
-    if not uri.startswith("sqlite:///"):
-        return None
-    return Path(uri.removeprefix("sqlite:///")).resolve()
 
 
 def default_artifact_location(uri: str, experiment_name: str) -> str | None:

@@ -14,7 +14,7 @@ import os
 import sys
 from collections.abc import Sequence
 
-from pipelines.tracking import sqlite_path
+from pipelines.store_uri import sqlite_path
 
 HOST = "127.0.0.1"
 
