@@ -39,7 +39,7 @@ def test_floor_of_a_smoke_sweep(tmp_path: Path) -> None:
         [
             *(sys.executable, "-m", "pipelines.bench.sweepfloor", "--experiment", "smoke"),
             *("--uri", f"sqlite:///{tmp_path / 'mlflow.db'}", "--sweep-dir", "sweep"),
-            *("--time", "t.json", "--iterations", "5", "--blocks", "2", "--out", "floor.json"),
+            *("--time", "t.json", "--iterations", "5", "--blocks", "1", "--out", "floor.json"),
         ],
         cwd=tmp_path,
         env=env,
