@@ -132,8 +132,6 @@ def dataset_input(task: Task) -> DatasetInput:
 
 def run(cfg: DictConfig) -> str:
     """Run one job of ``cfg`` (composed by Hydra); returns its MLflow run id."""
-    from pipelines import loop, tracking  # MLflow loads here: a bad override fails faster
-
     params = validate(cfg, REGISTRY)
     if cfg.skip_recorded and recorded(Path(cfg.skip_recorded), cfg):
         log.info(
@@ -142,7 +140,6 @@ def run(cfg: DictConfig) -> str:
         return ""
     hydra_cfg = HydraConfig.get()
     run_dir = Path(hydra_cfg.runtime.output_dir)
-    retry = tracking.Retry(cfg.tracking.retries, cfg.tracking.retry_seconds)
     algorithm = REGISTRY[cfg.algorithm.name].factory(params)
     try:
         task = load_task(cfg)
@@ -153,6 +150,9 @@ def run(cfg: DictConfig) -> str:
             check(task)
         except ValueError as exc:
             raise ConfigError(f"algorithm {cfg.algorithm.name!r}: {exc}") from None
+    from pipelines import loop, tracking  # MLflow loads here: a bad config or data file fails first
+
+    retry = tracking.Retry(cfg.tracking.retries, cfg.tracking.retry_seconds)
     client, experiment_id = tracking.prepare_store(
         cfg.tracking.uri, cfg.tracking.experiment_name, cfg.tracking.artifact_location, retry
     )
