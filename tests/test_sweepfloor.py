@@ -25,6 +25,7 @@ def test_pycma_seconds_interpolates_and_refuses_sizes_it_did_not_measure() -> No
 
 
 @pytest.mark.slow
+@pytest.mark.usefixtures("migrated_store")
 def test_floor_of_a_smoke_sweep(tmp_path: Path) -> None:
     env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
     sweep = [
@@ -38,7 +39,7 @@ def test_floor_of_a_smoke_sweep(tmp_path: Path) -> None:
         [
             *(sys.executable, "-m", "pipelines.bench.sweepfloor", "--experiment", "smoke"),
             *("--uri", f"sqlite:///{tmp_path / 'mlflow.db'}", "--sweep-dir", "sweep"),
-            *("--time", "t.json", "--iterations", "5", "--blocks", "2", "--out", "floor.json"),
+            *("--time", "t.json", "--iterations", "5", "--blocks", "1", "--out", "floor.json"),
         ],
         cwd=tmp_path,
         env=env,
