@@ -32,10 +32,13 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-import cma
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:  # pycma (and the SciPy and matplotlib it loads) is imported when a run starts
+    import cma
 
 FloatArray = NDArray[np.float64]
 #: ``CMAESResult.stop_reason`` of a run stopped by the std rule / by the iteration cap.
@@ -197,6 +200,8 @@ def maximise(
         best_f = -math.inf
     evaluations = 1
 
+    import cma
+
     es = cma.CMAEvolutionStrategy(
         np.append(start, 0.0) if padded else start,
         settings.sigma0,
@@ -285,6 +290,8 @@ def minimise_with_restarts(
         "verb_time": False,
         "signals_filename": "",
     }
+    import cma
+
     best, es = cma.fmin2(
         None,
         start,

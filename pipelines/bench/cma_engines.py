@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
+import importlib.metadata
 import json
 import math
 import platform
@@ -229,7 +230,7 @@ def main(argv: list[str] | None = None) -> int:
         "seeds": args.seeds,
         "python": platform.python_version(),
         "numpy": np.__version__,
-        "pycma": cmaes.cma.__version__,
+        "pycma": importlib.metadata.version("cma"),
         "cells": cells,
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
