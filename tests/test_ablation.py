@@ -52,6 +52,7 @@ def _compose(overrides: list[str]) -> Any:
         return compose("config", overrides=overrides, return_hydra_config=True)
 
 
+@pytest.mark.slow
 def test_the_sweep_has_every_factor_on_three_new_seeds_the_answering_jobs_first(
     registry: Registry,
 ) -> None:
@@ -107,6 +108,7 @@ def _run(cwd: Path, *overrides: str) -> subprocess.CompletedProcess[str]:
 
 
 @pytest.mark.timeout(900)
+@pytest.mark.slow
 def test_one_job_of_each_kind_runs_end_to_end_from_the_command_line(tmp_path: Path) -> None:
     """The sweep as ``make ablation`` types it, narrowed to one job and a tiny size: a sparse
     start (18 genes at generation 0) and a fixed network; again with resume=true, nothing new."""
@@ -157,6 +159,7 @@ def _single(cwd: Path, *overrides: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
 
 
+@pytest.mark.slow
 def test_a_job_the_committed_record_holds_is_not_run_again(tmp_path: Path) -> None:
     """On a machine without the sweep's store, ``skip_recorded`` (set by the experiment) leaves
     the recorded runs out: no MLflow store, run or output is made for them."""
@@ -168,6 +171,7 @@ def test_a_job_the_committed_record_holds_is_not_run_again(tmp_path: Path) -> No
     assert not (tmp_path / "mlflow.db").exists()
 
 
+@pytest.mark.slow
 def test_a_corrupt_record_fails_with_one_line(tmp_path: Path) -> None:
     record = tmp_path / "runs.csv"
     record.write_text("group,seed\nx,1\n")

@@ -124,6 +124,7 @@ def quick_start() -> str:
     return found.group(1)
 
 
+@pytest.mark.slow
 def test_the_readme_quick_start_runs_as_printed(tmp_path: Path) -> None:
     script = tmp_path / "quickstart.py"
     script.write_text(quick_start())

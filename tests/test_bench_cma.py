@@ -13,11 +13,13 @@ from pathlib import Path
 
 import cma
 import numpy as np
+import pytest
 
 import eant2.cmaes
 from pipelines.bench.cma import SIZES, VARIANTS, _Clock, instrumented
 
 
+@pytest.mark.slow
 def test_the_section_writes_every_figure_per_size(tmp_path: Path) -> None:
     out = tmp_path / "bench.json"
     result = subprocess.run(

@@ -26,6 +26,7 @@ def test_closest_hidden_matches_the_size_and_prefers_the_smaller_on_a_tie() -> N
         budget.closest_hidden(float("nan"))
 
 
+@pytest.mark.slow
 def test_budget_is_the_mean_over_paper_rule_runs_at_generation_15(migrated_store: Path) -> None:
     uri = f"sqlite:///{migrated_store}"
     logged = log_synthetic_experiment(

@@ -28,6 +28,7 @@ def _pipelines_run(tmp_path: Path, *overrides: str) -> subprocess.CompletedProce
 
 
 @pytest.mark.usefixtures("migrated_store")
+@pytest.mark.slow
 def test_eant2_with_the_cholesky_engine_improves_on_its_generation_0(tmp_path: Path) -> None:
     result = _pipelines_run(
         tmp_path, "algorithm=eant2", "experiment=smoke", "algorithm.cma_engine=cholesky", "seed=0"

@@ -65,6 +65,7 @@ def _toy(registry: Registry) -> list[str]:
 
 
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
+@pytest.mark.slow
 def test_every_algorithm_and_experiment_composes_and_builds(
     registry: Registry, experiment: str
 ) -> None:
@@ -80,6 +81,7 @@ def test_every_algorithm_and_experiment_composes_and_builds(
 
 
 @pytest.mark.parametrize("group", ["task", "tracking", "execution"])
+@pytest.mark.slow
 def test_every_group_option_composes(registry: Registry, group: str) -> None:
     # the toy runs its jobs in this process: execution options are for EANT2
     algorithm = ["algorithm=eant2"] if group == "execution" else _toy(registry)
@@ -94,6 +96,7 @@ def test_every_group_option_composes(registry: Registry, group: str) -> None:
             assert cfg.execution.executor == option
 
 
+@pytest.mark.slow
 def test_execution_settings_are_their_own_group_and_checked_there(registry: Registry) -> None:
     """``execution=`` chooses where the jobs run, ``execution.<field>`` adjusts it; the
     algorithm's group holds none of it, and a method without an executor refuses it."""
@@ -189,6 +192,7 @@ def test_bad_values_fail_validation_with_one_line(
     assert "\n" not in str(info.value)
 
 
+@pytest.mark.slow
 def test_check_expands_a_sweep_and_finds_the_bad_job(registry: Registry) -> None:
     toy = _toy(registry)
     assert check(["-m", *toy, "seed=0,1,2", "algorithm.scale=1,2"], registry) == 6
@@ -227,6 +231,7 @@ def test_check_expands_a_sweep_and_finds_the_bad_job(registry: Registry) -> None
         (["execution=processes"], "error: execution: algorithm 'toy' runs its jobs in this"),
     ],
 )
+@pytest.mark.slow
 def test_bad_override_exits_2_with_one_line_and_creates_nothing(
     tmp_path: Path, overrides: list[str], message: str
 ) -> None:
@@ -273,6 +278,7 @@ PAPER_RUNS = {
 }
 
 
+@pytest.mark.slow
 def test_paper_sweep_runs_every_variant_five_times(registry: Registry) -> None:
     """EANT2 x 2 variants, NEAT x 2 populations, the Jacobian and no movement, 5 seeds each, the
     longest jobs first, so two workers stay busy to the end; the fixed-topology ablation is its

@@ -54,6 +54,7 @@ def test_v2_is_the_default_and_unknown_names_are_refused() -> None:
         load_task(DATASETS["v1"].path)
 
 
+@pytest.mark.slow
 def test_cli_v1_figures_are_unchanged() -> None:
     figures = cli_json("--dataset", "v1")
     assert figures["dataset"] == "v1" and figures["sha256"] == DATASETS["v1"].sha256
@@ -63,6 +64,7 @@ def test_cli_v1_figures_are_unchanged() -> None:
     assert figures["train"]["linear_controller"] == pytest.approx(-0.2166, abs=5e-4)
 
 
+@pytest.mark.slow
 def test_cli_v2_meets_the_four_anchors() -> None:
     figures = cli_json()
     train, test = figures["train"], figures["test"]
@@ -110,6 +112,7 @@ def one_depth() -> VisualServoing:
     return VisualServoing.from_arrays(generate.generate(ranges))
 
 
+@pytest.mark.slow
 def test_linear_solver_finds_the_known_optimum(one_depth: VisualServoing) -> None:
     for fit in (
         linear.quasi_newton(one_depth),
@@ -121,6 +124,7 @@ def test_linear_solver_finds_the_known_optimum(one_depth: VisualServoing) -> Non
         np.testing.assert_allclose(moves, one_depth.exact_moves(), atol=1e-4)
 
 
+@pytest.mark.slow
 def test_linear_solver_agrees_from_another_start_and_never_beats_the_exact_move() -> None:
     task = load_task()
     best = linear.converged(task, np.random.default_rng(1), restarts=1)

@@ -254,6 +254,7 @@ def test_same_seed_same_history_other_seed_other(
     assert list(tmp_path.iterdir()) == []  # pycma wrote nothing
 
 
+@pytest.mark.slow
 def test_processes_executor_gives_identical_results(
     task: Any, reference: tuple[EANT2State, list[dict[str, float]], EANT2State]
 ) -> None:
@@ -325,6 +326,7 @@ class _TrapTask(_WrappedTask):
         return self.task.test_fitness(moves)
 
 
+@pytest.mark.slow
 def test_worker_killed_mid_job_does_not_change_the_result(task: Any, tmp_path: Path) -> None:
     params = {"cma_max_iterations": 80, "population_size": 2}
     _, undisturbed, undisturbed_final = run(task, seed=3, generations=1, **params)

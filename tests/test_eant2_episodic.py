@@ -52,6 +52,7 @@ def test_eant2_solves_single_pole_and_then_stops() -> None:
     assert _run("single_pole", 0, 1)[0]["evaluations_to_solve"] == solved_at  # determinism
 
 
+@pytest.mark.slow
 def test_the_processes_executor_finds_the_same_solution() -> None:
     serial = _run("double_pole", 1, 1)[0]
     pooled = _run("double_pole", 1, 1, ExecutionParams("processes", n_workers=2))[0]

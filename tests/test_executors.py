@@ -277,6 +277,7 @@ def hang_on_three(context: Path, job: int) -> int:
 
 
 @pytest.mark.parametrize("hangs", [1, 5])
+@pytest.mark.slow
 def test_a_hung_job_is_killed_after_its_timeout_and_retried(tmp_path: Path, hangs: int) -> None:
     (tmp_path / "hangs").write_text(str(hangs))
     # Jobs take 0.3 s; the timeout is generous because a retried job's timer includes the start-up

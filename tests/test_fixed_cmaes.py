@@ -216,6 +216,7 @@ def test_the_artifact_is_a_genome_json_scoring_the_best_fitness(task: VisualServ
 
 
 @pytest.mark.usefixtures("migrated_store")
+@pytest.mark.slow
 def test_smoke_run_through_the_cli_improves_on_no_movement_and_its_first_step(
     task: VisualServoing, tmp_path: Path
 ) -> None:

@@ -144,6 +144,7 @@ def test_every_fault_is_one_line_and_status_2(
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
 @given(seed=st.integers(0, 2**32 - 1), cut=st.floats(0, 1, exclude_max=True), data=st.data())
+@pytest.mark.slow
 def test_truncated_or_rewritten_files_never_raise(
     tmp_path: Path, seed: int, cut: float, data: st.DataObject
 ) -> None:
@@ -166,6 +167,7 @@ def test_truncated_or_rewritten_files_never_raise(
 
 
 @pytest.mark.parametrize("fault", sorted(FAULTS))
+@pytest.mark.slow
 def test_the_command_as_typed_names_the_file_and_the_fault(tmp_path: Path, fault: str) -> None:
     document = _grown(3, 8).to_dict()
 

@@ -69,6 +69,7 @@ def test_the_golden_file_records_the_versions_that_made_it(document: dict[str, A
     assert all(isinstance(v, str) and v for v in recorded.values())
 
 
+@pytest.mark.slow
 def test_the_command_compares_and_names_the_file() -> None:
     """``python -m tests.golden`` as typed, from the checkout: status 0 and its one line."""
     done = subprocess.run(

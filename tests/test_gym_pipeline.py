@@ -19,6 +19,7 @@ from eant2.network import compile
 pytestmark = pytest.mark.timeout(600)
 
 
+@pytest.mark.slow
 def test_eant2_balances_cartpole_and_its_network_exports_to_onnx(tmp_path: Path) -> None:
     empty_store(tmp_path / "mlflow.db")  # the run finds a migrated store (not what is tested here)
     args = ("task=gym", "task.env_id=CartPole-v1", "algorithm=eant2", "seed=1")

@@ -62,6 +62,7 @@ def test_a_recurrent_connection_changes_the_output_over_an_episode() -> None:
     assert not np.allclose(third[0], third[1])
 
 
+@pytest.mark.slow
 def test_neat_learns_single_pole_with_recurrent_genomes() -> None:
     params = NEATParams(num_inputs=4, num_outputs=1, feed_forward=False, pop_size=30)
     algo = NEAT(params)

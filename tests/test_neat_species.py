@@ -59,6 +59,7 @@ def _species(state: Any) -> list[tuple[int, int, list[int]]]:
 
 
 @pytest.mark.parametrize("pop_size", [30, 150])
+@pytest.mark.slow
 def test_identical_history_and_state_with_fewer_distances(pop_size: int) -> None:
     params = NEATParams(pop_size=pop_size, **GROWTH)
     ours, history, fewer = _run(params, OneSpeciesSet, 25)

@@ -56,6 +56,7 @@ def _assert_complete(client: MlflowClient, run: Run, generations: int) -> None:
 
 
 @pytest.mark.usefixtures("migrated_store")
+@pytest.mark.slow
 def test_a_run_logs_params_tags_metrics_and_artifacts(tmp_path: Path) -> None:
     result = run_cli(tmp_path, "seed=4", "algorithm.generations=5", "algorithm.scale=2.0")
     assert result.returncode == 0, result.stderr
@@ -82,6 +83,7 @@ def test_a_run_logs_params_tags_metrics_and_artifacts(tmp_path: Path) -> None:
 
 
 @pytest.mark.usefixtures("migrated_store")
+@pytest.mark.slow
 def test_basic_sweep_makes_children_of_one_parent(tmp_path: Path) -> None:
     result = run_cli(tmp_path, "-m", "seed=0,1,2", "algorithm.generations=3")
     assert result.returncode == 0, result.stderr
@@ -101,6 +103,7 @@ def test_basic_sweep_makes_children_of_one_parent(tmp_path: Path) -> None:
 
 
 @pytest.mark.usefixtures("migrated_store")
+@pytest.mark.slow
 def test_a_resumed_sweep_starts_the_jobs_it_never_reached_and_tags_the_variant(
     tmp_path: Path,
 ) -> None:
@@ -125,6 +128,7 @@ def test_a_resumed_sweep_starts_the_jobs_it_never_reached_and_tags_the_variant(
 
 
 @pytest.mark.usefixtures("migrated_store")
+@pytest.mark.slow
 def test_a_failed_job_fails_the_sweep_parent_and_the_others_still_run(tmp_path: Path) -> None:
     # Hydra never calls on_multirun_end when a job fails; the parent must not stay RUNNING.
     result = run_cli(tmp_path, "-m", "algorithm.fail_at=1,-1", "algorithm.generations=3")
@@ -274,6 +278,7 @@ def test_interrupted_run_resumes_to_the_same_history(
 
 
 @pytest.mark.usefixtures("migrated_store")
+@pytest.mark.slow
 def test_resume_without_a_run_fails_with_one_line(tmp_path: Path) -> None:
     result = run_cli(tmp_path, f"hydra.run.dir={tmp_path / 'empty'}", "resume=true")
     assert result.returncode == 2

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import pandas as pd
+import pytest
 from mlflow import MlflowClient
 from stores import empty_store
 
@@ -85,6 +86,7 @@ def test_the_dry_run_lists_only_the_seeds_the_runs_file_lacks_round_by_round(
     assert not (tmp_path / "multirun").exists()
 
 
+@pytest.mark.slow
 def test_a_finished_run_is_exported_once_and_then_skipped(tmp_path: Path) -> None:
     empty_store(tmp_path / "mlflow.db")  # the run finds a migrated store (not what is tested here)
     cell = ("--cells", "fixed_cmaes:single_pole", "--seeds", "3-3")

@@ -15,6 +15,7 @@ from stores import empty_store
 pytestmark = pytest.mark.timeout(600)
 
 
+@pytest.mark.slow
 def test_eant2_solves_the_double_pole_and_its_network_replays(tmp_path: Path) -> None:
     empty_store(tmp_path / "mlflow.db")  # the run finds a migrated store (not what is tested here)
     result = run_module(

@@ -85,6 +85,7 @@ def _lines(ax: Axes, gid: str) -> list[Any]:
     return [line for line in ax.get_lines() if (line.get_gid() or "").startswith(gid)]
 
 
+@pytest.mark.slow
 def test_history_is_every_logged_value(
     store: tuple[str, SyntheticExperiment], built: tuple[report.Contents, Any]
 ) -> None:
@@ -128,6 +129,7 @@ def test_latest_selects_the_newest_sweep_only(tmp_path: Path) -> None:
     assert latest.parent_run_ids == (newer.parent_run_id,)
 
 
+@pytest.mark.slow
 def test_runs_of_two_data_sets_are_never_pooled(tmp_path: Path) -> None:
     """A run without the ``dataset`` tag is a v1 run that counts EANT2 from generation
     1; the report refuses v1 and v2 runs together, in one line that says how to choose."""
@@ -189,6 +191,7 @@ def test_sql_fast_path_equals_the_public_api(store: tuple[str, SyntheticExperime
     assert np.isnan(resumed["best_fitness"].iloc[1])  # MLflow's NaN comes back as NaN
 
 
+@pytest.mark.slow
 def test_summary_matches_the_logged_values(
     store: tuple[str, SyntheticExperiment], built: tuple[report.Contents, Any], tmp_path: Path
 ) -> None:
@@ -407,6 +410,7 @@ def _cli(*overrides: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.slow
 def test_command_line(store: tuple[str, SyntheticExperiment], tmp_path: Path) -> None:
     uri, logged = store
     done = _cli(
@@ -470,6 +474,7 @@ def test_bad_overrides_exit_2_with_one_line(
     assert capsys.readouterr().err == f"error: {raised.value}\n"
 
 
+@pytest.mark.slow
 def test_command_line_override_check_exits_2_before_any_store_is_opened(tmp_path: Path) -> None:
     missing = tmp_path / "never.db"
     done = _cli(f"tracking.uri=sqlite:///{missing}", "plot.max_points=3", cwd=tmp_path)

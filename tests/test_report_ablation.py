@@ -126,6 +126,7 @@ def test_the_store_runs_are_merged_into_the_record_and_the_table_comes_from_it(
     assert table.loc["eant2:paper-rule", "seeds"] == "5,6,7,105,106,107"
 
 
+@pytest.mark.slow
 def test_without_a_store_the_committed_record_alone_makes_the_table(tmp_path: Path) -> None:
     """As a user types it, on a machine without the sweep's store."""
     out = tmp_path / "out"

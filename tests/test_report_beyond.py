@@ -67,6 +67,7 @@ def page(store: tuple[str, Path]) -> tuple[MlflowClient, pd.DataFrame, beyond_da
     return client, per_run, beyond_data.collect(client, data.dataset, data.dataset_sha256, per_run)
 
 
+@pytest.mark.slow
 def test_the_table_has_a_row_per_method_seed_damping_and_step(
     page: tuple[MlflowClient, pd.DataFrame, beyond_data.Beyond],
 ) -> None:
@@ -179,6 +180,7 @@ def test_scores_are_cached_per_run_and_keyed(
     assert fresh.one_step.set_index("run_id").loc[c.run_id, "v2 train"] == expected
 
 
+@pytest.mark.slow
 def test_the_pdf_gains_the_pages(store: tuple[str, Path], tmp_path: Path) -> None:
     settings = report.Settings(
         store[0], Selection("smoke"), tmp_path, False, PlotSettings(), figures=True

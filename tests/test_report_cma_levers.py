@@ -48,6 +48,7 @@ def _reference(path: Path) -> None:
     frame.to_csv(path, index=False)
 
 
+@pytest.mark.slow
 def test_a_lever_that_keeps_the_numbers_and_one_that_moves_them(tmp_path: Path) -> None:
     out = tmp_path / "out"
     out.mkdir()

@@ -82,6 +82,7 @@ def _check_stats(row: dict, values: list[float]) -> None:
     assert (row["min"], row["max"]) == (min(values), max(values))
 
 
+@pytest.mark.slow
 def test_published_rows_have_our_spread_at_the_published_generation(
     store: tuple[str, SyntheticExperiment], tables: compare.Tables
 ) -> None:
@@ -263,6 +264,7 @@ def test_deviations_name_the_required_departures(tables: compare.Tables) -> None
             assert any(switch.startswith(f) for f in fields), switch
 
 
+@pytest.mark.slow
 def test_the_pdf_json_and_csv_gain_the_comparison(
     store: tuple[str, SyntheticExperiment], tmp_path: Path
 ) -> None:

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pytest
 from stores import empty_store
 
 from pipelines.report import export
@@ -27,6 +28,7 @@ def test_thin_keeps_short_runs_whole_and_long_runs_log_spaced() -> None:
     assert export.thin(odd).all()  # first and last always
 
 
+@pytest.mark.slow
 def test_history_table_has_every_run_and_the_logged_values(tmp_path: Path) -> None:
     uri = empty_store(tmp_path / "mlflow.db")
     logged = log_synthetic_experiment(

@@ -58,6 +58,7 @@ def _reference(task: VisualServoing, genome: Genome, steps: int, damping: float,
     return closedloop.run(task, policy, steps, damping, **kw)  # type: ignore[arg-type]
 
 
+@pytest.mark.slow
 def test_step_one_at_damping_one_is_the_one_step_fitness_bit_for_bit(
     task: VisualServoing, linear_genome: Genome
 ) -> None:

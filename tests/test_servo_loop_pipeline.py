@@ -21,6 +21,7 @@ pytestmark = pytest.mark.timeout(600)
 STEPS = "4"
 
 
+@pytest.mark.slow
 def test_eant2_trains_on_the_loop_and_its_genome_replays(tmp_path: Path) -> None:
     empty_store(tmp_path / "mlflow.db")  # the run finds a migrated store (not what is tested here)
     result = run_module(

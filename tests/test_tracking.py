@@ -375,6 +375,7 @@ def test_resumed_logger_skips_steps_already_in_the_store(
     assert history == [*kept, (5, 105.0), (6, 106.0), (7, 107.0)]
 
 
+@pytest.mark.slow
 def test_background_writer_stores_everything_and_reports_what_is_in_flight(
     store: tuple[MlflowClient, str, str],
 ) -> None:
@@ -393,6 +394,7 @@ def test_background_writer_stores_everything_and_reports_what_is_in_flight(
         assert steps == list(range(2500))
 
 
+@pytest.mark.slow
 def test_the_background_writer_outlives_a_ctrl_c_of_its_process_group(
     store: tuple[MlflowClient, str, str],
 ) -> None:

@@ -30,6 +30,7 @@ def _answers(url: str, server: Service) -> bool:
         return False
 
 
+@pytest.mark.slow
 def test_make_ui_prints_the_runs_table_of_the_experiment_and_serves_it(
     tmp_path: Path, migrated_store: Path
 ) -> None:
@@ -51,6 +52,7 @@ def test_make_ui_prints_the_runs_table_of_the_experiment_and_serves_it(
         server.stop()
 
 
+@pytest.mark.slow
 def test_a_missing_store_or_experiment_is_one_line(tmp_path: Path, store_template: Path) -> None:
     missing = subprocess.run(
         [sys.executable, "-m", "pipelines.ui", "--store", f"sqlite:///{tmp_path / 'none.db'}"],

@@ -317,6 +317,7 @@ def summary_figures(task: VisualServoing) -> Any:
     return summarize(task)
 
 
+@pytest.mark.slow
 def test_cli_summary_and_json(summary_figures: Any) -> None:
     def cli(*args: str) -> subprocess.CompletedProcess[str]:
         command = [sys.executable, "-m", "eant2.tasks.visual_servoing", *args]
