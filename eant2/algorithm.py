@@ -1,56 +1,12 @@
 """EANT2 as an ``Algorithm``: the outer loop of Fig. 1 (paper, sections 2.2 and 4.2).
 
-Generations, steps and metrics. ``init`` builds the run's state around the minimal initial
-network (each output neuron on all inputs, computing the zero function), not yet optimised.
-The first ``step`` makes **generation 0**: structural exploitation only of the minimal network
-(``cma_runs_per_child`` CMA-ES runs, the better kept). Every later ``step`` is one exploration
-generation: the (k+1)-th call makes **generation k** - every individual spawns
-``children_per_individual`` children by structural mutation, each child's weights are optimised
-by ``cma_runs_per_child`` independent CMA-ES runs started at the parent's weights (the better
-kept), and selection picks up to ``population_size`` of parents and children
-(``eant2.selection``).
-
-Switches that restore a reading of the papers where ours departs (defaults: ours):
-``exploit_population`` re-optimises every parent alongside the new children each generation
-(Fig. 1 exploits the current population; by default parents are carried over as they are);
-``cma_pycma_stops`` False leaves only the paper's two CMA-ES stop rules (``eant2.cmaes``);
-``similarity="ancestry"`` takes the paper's "similar" literally (``eant2.selection``);
-``initial_inputs`` starts from a sparse network, each output on that many random inputs
-(PRUNE09's 18-19-gene starts: 5); ``mutation_remove_keeps_bias`` stops ``remove_connection``
-from deleting biases (``eant2.mutation``). The CIMI08 "few fevals" setting is
-``cma_max_iterations``; the step size is ``cma_sigma0``.
-
-So EANT2 counts generations from 0 (``first_generation = 0``): a run of ``generations: 15``
-makes 16 steps, generations 0 to 15, and the pipeline logs generation k at MLflow step k, as
-CIMI08 Fig. 9 and PRUNE09 Fig. 8 plot it (generation 0 = the optimised minimal network, the
-best linear controller). The paper's "after 5 generations" (Fig. 3) is generation 5.
-
-Metrics (per step): ``best_fitness``, ``mean_fitness`` (population after selection),
-``best_size`` (genes = weights), ``best_hidden`` (hidden neurons), ``test_fitness`` (of the
-best on the test start poses), ``evaluations`` (cumulative training-fitness evaluations from
-generation 0 on, each run's start vector included), ``cma_iterations`` (this generation, all
-runs), ``cma_mean_weights`` (their dimension, weighted by iterations), ``cma_stopped_std`` /
-``cma_stopped_cap`` / ``cma_stopped_other`` (this generation's CMA-ES runs stopped by the std
-rule ``cma_std_tol``, by the iteration cap ``cma_max_iterations``, by one of pycma's own
-criteria), ``cma_condition_max`` (the largest covariance condition number
-at the end of this generation's runs, ``eant2.cmaes.covariance_condition``),
-``population_size`` and ``generation`` (k, from 0).
-
-Episodic tasks (``eant2.episodic``): CMA-ES runs score ``task.rollout`` and end at their
-first success; the generation's first successful job (in job order, so not depending on the
-executor) is the run's solution, ``evaluations_to_solve`` counts the evaluations before it (the
-earlier generations' and this generation's earlier jobs') and its own up to the success. From
-then on ``step`` changes nothing and repeats its metrics: ``solved`` (1; 0 before, logged on
-every episodic step), ``evaluations_to_solve`` and the task's ``replay`` of the solution (e.g.
-``generalisation``). ``test_fitness`` is the best's rollout fitness (an episodic task has no
-separate test set). Recurrent jumpers (``mutation_add_recurrent``) matter only there: a one-step
-task evaluates every network once from the zero state, so a rate > 0 is refused for it.
-
-Determinism: ``init`` draws the run's entropy from the given Generator once; every random
-choice afterwards comes from ``SeedSequence(entropy, spawn_key=(generation, ...))``
-(``eant2.exploration``), so a run depends only on its seed and parameters - not on the
-executor, the number of workers, job order, or whether it was resumed from a checkpoint (the
-state is a frozen, picklable dataclass; the task is part of it).
+``init`` builds the state around the minimal network; the first ``step`` is generation 0
+(only the minimal network's weights are optimised), every later ``step`` one exploration
+generation (mutate, optimise each child's weights by CMA-ES, select). The state is a frozen,
+picklable dataclass and every random choice is drawn from the run's entropy and the generation,
+so a run depends only on its seed and parameters. Generations, the metrics of a step, the
+switches that restore the papers' readings and episodic runs: docs/design.md, "EANT2's loop"
+and "Generations and metrics".
 """
 
 from __future__ import annotations
@@ -248,11 +204,12 @@ def cma_metrics(results: Sequence[CMAESResult]) -> Metrics:
 
 @ALGORITHMS.register("eant2", EANT2Params, (EANT2State, Individual, Genome), execution=True)
 class EANT2:
-    """EANT2 (see the module docstring). ``execution``: where the CMA-ES jobs run (default:
+    """EANT2 (docs/design.md, "EANT2's loop"). ``execution``: where the CMA-ES jobs run (default:
     serial, in this process); the executor it names is built once and reused across
     generations."""
 
-    #: The first step makes generation 0 (the optimised minimal network): see the module doc.
+    #: The first step makes generation 0, the optimised minimal network (docs/design.md,
+    #: "Generations and metrics").
     first_generation = 0
 
     def __init__(self, params: EANT2Params, execution: ExecutionParams | None = None) -> None:
