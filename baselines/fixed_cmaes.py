@@ -1,47 +1,11 @@
 """The fixed-topology ablation: one hidden layer of k tanh neurons, weights by IPOP-CMA-ES.
 
 Does growing the structure (EANT2) beat optimising a fixed one of the same size with the same
-number of fitness evaluations (docs/design.md, "Beyond the paper")? The structure is a fully
-connected network ``n_inputs -> k tanh -> n_outputs`` (identity outputs, no biases) written as a
-CGE genome (``fully_connected``), so ``eant2.network.compile`` evaluates it exactly as it evaluates
-EANT2's genomes. Gene count (every gene is one weight): the ``n_outputs`` output neurons, the
-``k`` hidden neurons (each a child of output 0; its gene weight is its connection to output
-0), their ``k * n_inputs`` input genes, and ``(n_outputs - 1) * k`` forward jumpers from the
-other outputs to the hidden neurons: ``n_outputs + k * (n_inputs + n_outputs)``, so
-``3 + 13 k`` on the benchmark. EANT2's best network at generation 15 has 83 genes in the paper
-(68 in our v1 reference run, seed 0, with 6 hidden neurons): ``k = 6`` gives 81 genes, the
-closest (k = 7: 94).
-
-Weights: CMA-ES (``eant2.cmaes.maximise``: pycma, no global RNG, silent) with IPOP restarts
-(Auger & Hansen 2005) on pycma's own schedule (``cma.fmin2(restarts=..., incpopsize=...)``):
-run ``r`` has population ``popsize0 * incpopsize**r`` (``popsize0``: pycma's
-``4 + int(3 ln n)`` unless ``popsize`` is given) and runs to pycma's termination criteria
-(its default ``maxiter`` unless ``max_iterations`` is given), to ``max(es.stds) < std_tol``
-(EANT2's stopping rule) or to the budget. ``fmin2`` runs every
-restart in one call, which the pipeline can neither checkpoint nor log between, so each
-``step`` here is **one CMA-ES run** (one restart), a fresh, deterministic one: its Generator is
-``SeedSequence(entropy, spawn_key=(r,))`` (the run's entropy is drawn once by ``init``), its
-start point is drawn from it (``N(0, sigma0^2)`` per weight: IPOP restarts from a new random
-point). The state is plain values: the best weights, their fitness, the evaluations so far,
-the number of runs made and the entropy. Budget: a run is started only if it can evaluate its
-start point and one population, and never evaluates beyond ``max_evaluations`` (each run's
-start point counted); once the next run's population does not fit, ``step`` changes nothing
-and repeats the last metrics (like the one-step baselines).
-
-Episodic tasks (``eant2.episodic``, e.g. pole balancing): each CMA-ES run scores
-``task.rollout`` and ends at its first success; the run is then solved, ``step`` repeats its
-metrics, and ``solved`` / ``evaluations_to_solve`` are logged as EANT2 logs them. ``structure``
-chooses the network: ``layer`` (the feed-forward layer above), ``recurrent`` (the same layer,
-fully recurrent: every hidden neuron also reads the previous step's output of every neuron) or
-``igel``, Igel 2003's setting for CMA-ES on pole balancing as we read it: on a Markovian task a
-linear network (each output on all inputs, no hidden neuron), on a non-Markovian one the small
-fully recurrent network of ``hidden`` neurons (Igel's exact size not checked: ``hidden`` is
-ours). Recurrent structures are refused on a one-step task (``check_task``).
-
-Metrics per step: the shared ``METRIC_NAMES`` (``best_fitness``: best over all runs so far;
-``mean_fitness``: mean of the runs' best fitness values; ``best_size``: genes; ``best_hidden``:
-k; ``evaluations``: cumulative) plus ``restart`` (index of the last run), ``popsize``,
-``cma_iterations`` (of this step) and ``run_fitness`` (this run's best).
+number of fitness evaluations? The fixed network is written as a CGE genome
+(``fully_connected``), so ``eant2.network.compile`` evaluates it exactly as EANT2's genomes.
+pycma's ``fmin2`` runs every restart in one call, which could be neither checkpointed nor
+logged between, so each ``step`` here is one CMA-ES run (one IPOP restart). The gene count, the
+restarts, the budget, the structures and the metrics: docs/design.md, "The fixed network".
 """
 
 from __future__ import annotations
@@ -63,7 +27,7 @@ from eant2.protocol import ALGORITHMS, FloatArray, Metrics, Task
 
 __all__ = ["FixedCMAES", "FixedCMAESParams", "FixedCMAESState", "fully_connected", "n_genes"]
 
-#: ``FixedCMAESParams.structure`` values (module docstring)
+#: ``FixedCMAESParams.structure`` values (docs/design.md, "The fixed network")
 STRUCTURES = ("layer", "recurrent", "igel")
 #: Candidates evaluated per ``Network.forward`` call: late IPOP populations have 10^4..10^6
 #: members, and ``forward`` holds ``(lam, n_neurons, n_tasks)`` values at once.
@@ -72,7 +36,7 @@ CHUNK = 256
 
 @dataclasses.dataclass(frozen=True)
 class FixedCMAESParams:
-    """The ablation's parameters (module docstring).
+    """The ablation's parameters (docs/design.md, "The fixed network").
 
     ``max_evaluations``: the budget, EANT2's cumulative evaluations at generation 15; default
     9,314,210, the v1 reference run (``reports/reference/v1/paper_seed0_history.csv``, seed 0,
@@ -193,7 +157,8 @@ def run_rng(entropy: tuple[int, ...], run: int) -> np.random.Generator:
 
 @ALGORITHMS.register("fixed_cmaes", FixedCMAESParams, (FixedCMAESState,))
 class FixedCMAES:
-    """The fixed one-hidden-layer network, one IPOP-CMA-ES run per step (module docstring)."""
+    """The fixed one-hidden-layer network, one IPOP-CMA-ES run per step (docs/design.md,
+    "The fixed network")."""
 
     def __init__(self, params: FixedCMAESParams) -> None:
         self.params = params
