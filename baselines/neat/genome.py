@@ -3,43 +3,9 @@
 Reproduction (``configure_crossover`` then ``mutate`` of every child) and speciation distances
 are most of a NEAT generation; neat-python spends them in generic per-attribute machinery
 (``getattr``/``setattr`` by attribute name, a config lookup per attribute per gene) and in
-``creates_cycle`` tests that cannot fail. ``FastGenome`` does the same work for the gene
-classes neat-python's ``DefaultGenome`` uses (``DefaultNodeGene``: bias, response, activation,
-aggregation, time_constant; ``DefaultConnectionGene``: weight, enabled), the genes it creates
-are instances of those same classes, and every call to Python's ``random`` is the same call,
-in the same order, with the same arguments:
-
-- ``configure_crossover``: the same parent order (fitter first, ties to ``genome2``), the same
-  set of innovation numbers iterated in the same order (built by the same expression), one
-  ``random()`` per gene attribute (``> 0.5`` takes the fitter parent's value) and the 75 %
-  disable draw when a parent's gene is disabled; genes are built with the attributes in
-  neat-python's order. Skipped: ``creates_cycle`` for each inherited connection. Every
-  inherited key is a connection of the fitter parent; when that parent's graph is acyclic
-  (checked here once per parent structure, cached by its tuple of keys) no subset of it has a
-  cycle, so neat-python's test is False for every gene. A cyclic parent (never made by
-  feed-forward NEAT) takes neat-python's own ``configure_crossover``. Genes are created with
-  ``object.__new__`` and their attributes assigned in ``__init__``'s then
-  ``_gene_attributes``' order (the same ``__dict__``, so the same pickle), without the
-  constructor's asserts (keys and innovations come from valid genes).
-- ``mutate``: the four structural draws and neat-python's own structural methods
-  (``mutate_add_node`` etc., rare, unchanged), then per connection and per node the attribute
-  mutation of ``attributes.py`` with the config values read once: a float attribute always
-  draws ``random()``, perturbs with ``gauss(0, power)`` and clamps, or redraws by its
-  init type (``gauss``/``uniform``); a bool draws only if its rate is > 0, then
-  ``random() < 0.5``; a string only if its rate is > 0, then ``choice(options)``. Where no node
-  attribute can change (our config: bias, response, time constant with mutate and replace
-  rate 0, string rates 0), a node's mutation is its three ``random()`` draws (``r < 0.0``
-  is never true), so only those are made.
-- ``distance``: the same sums in the same order (floats are added exactly as neat-python does).
-
-Not changed: neat-python itself, ``configure_new`` (the first population), the structural
-mutations, ``Population``/``DefaultReproduction``/stagnation, and every setting. Configs it does
-not cover (other gene classes or attributes, ``single_structural_mutation``) are refused with one
-line by ``check_config``; ``neat_config(params, neat.DefaultGenome)`` runs neat-python's own
-genome. Tested against ``DefaultGenome``: identical histories, populations (every attribute,
-in order), keys and ``random`` state over seeded runs, 300 paper generations at population 150
-and 30 among them, and single crossovers, mutations and distances (``tests/test_neat_genome.py``).
-Speed side by side: ``python -m pipelines.bench --only neat`` (``stock_vs_fast``).
+``creates_cycle`` tests that cannot fail. ``FastGenome`` does the same work with the same
+results and the same draws from ``random``, bit for bit; what each method keeps and skips is
+in its docstring (docs/design.md, "The NEAT baseline").
 """
 
 from __future__ import annotations
@@ -238,9 +204,39 @@ def _copy_node(n: Any) -> Any:
 
 
 class FastGenome(DefaultGenome):
-    """``DefaultGenome`` with the same results and random draws, faster (module docstring)."""
+    """``DefaultGenome`` with the same results and random draws, faster.
+
+    It does the same work for the gene classes ``DefaultGenome`` uses (``DefaultNodeGene``:
+    bias, response, activation, aggregation, time_constant; ``DefaultConnectionGene``: weight,
+    enabled); the genes it creates are instances of those classes, and every call to Python's
+    ``random`` is the same call, in the same order, with the same arguments. Not changed:
+    neat-python itself, ``configure_new`` (the first population), the structural mutations,
+    ``Population``/``DefaultReproduction``/stagnation, and every setting. Configs it does not
+    cover (other gene classes or attributes, ``single_structural_mutation``) are refused with
+    one line by ``check_config``; ``neat_config(params, neat.DefaultGenome)`` runs
+    neat-python's own genome. ``tests/test_neat_genome.py`` tests it against ``DefaultGenome``:
+    identical histories, populations (every attribute, in order), keys and ``random`` state
+    over seeded runs, 300 paper generations at population 150 and 30 among them, and single
+    crossovers, mutations and distances. Speed side by side: ``python -m pipelines.bench
+    --only neat`` (``stock_vs_fast``).
+    """
 
     def configure_crossover(self, genome1: Any, genome2: Any, config: Any) -> None:
+        """neat-python's crossover without its ``creates_cycle`` tests that cannot fail.
+
+        The same parent order (fitter first, ties to ``genome2``), the same set of innovation
+        numbers iterated in the same order (built by the same expression), one ``random()`` per
+        gene attribute (``> 0.5`` takes the fitter parent's value) and the 75 % disable draw
+        when a parent's gene is disabled; genes are built with the attributes in neat-python's
+        order. Skipped: ``creates_cycle`` for each inherited connection. Every inherited key is
+        a connection of the fitter parent; when that parent's graph is acyclic (checked once
+        per parent structure, cached by its tuple of keys) no subset of it has a cycle, so
+        neat-python's test is False for every gene. A cyclic parent (never made by feed-forward
+        NEAT) takes neat-python's own ``configure_crossover``. Genes are created with
+        ``object.__new__`` and their attributes assigned in ``__init__``'s then
+        ``_gene_attributes``' order (the same ``__dict__``, so the same pickle), without the
+        constructor's asserts (keys and innovations come from valid genes).
+        """
         _spec(config)  # refuses an uncovered config before any draw
         if genome1.fitness > genome2.fitness:
             parent1, parent2 = genome1, genome2
@@ -286,6 +282,18 @@ class FastGenome(DefaultGenome):
         self.connections[new_gene.key] = new_gene
 
     def mutate(self, config: Any) -> None:
+        """neat-python's mutation with the config values read once.
+
+        The four structural draws and neat-python's own structural methods
+        (``mutate_add_node`` etc., rare, unchanged), then per connection and per node the
+        attribute mutation of neat-python's ``attributes.py``: a float attribute always draws
+        ``random()``, perturbs with ``gauss(0, power)`` and clamps, or redraws by its init
+        type (``gauss``/``uniform``); a bool draws only if its rate is > 0, then
+        ``random() < 0.5``; a string only if its rate is > 0, then ``choice(options)``. Where
+        no node attribute can change (our config: bias, response, time constant with mutate
+        and replace rate 0, string rates 0), a node's mutation is its three ``random()`` draws
+        (``r < 0.0`` is never true), so only those are made.
+        """
         spec = _spec(config)
         if random() < config.node_add_prob:
             self.mutate_add_node(config)
@@ -324,6 +332,8 @@ class FastGenome(DefaultGenome):
             ng.time_constant = _mutate_float(ng.time_constant, time_constant)
 
     def distance(self, other: Any, config: Any) -> float:
+        """neat-python's genome distance: the same sums in the same order (floats are added
+        exactly as neat-python adds them)."""
         spec = _spec(config)
         weight_c, disjoint_c = spec["weight_coefficient"], spec["disjoint_coefficient"]
         node_distance = 0.0
