@@ -1,42 +1,11 @@
 """The NEAT baseline's settings and the neat-python INI file generated from them.
 
-Paper section 4.1 (docs/design.md, "The NEAT baseline"): the paper ran NEAT4J with PAddLink 0.0025,
-PAddNode 0.00125 (nothing is ever removed), PMutation 0.25 of which PWeightReplaced 0.85,
-PToggleLink 0.0001, no bias neurons, one species, the "sparse" start, population 150 or 30.
-``NEATParams`` holds every neat-python setting the adapter uses, with those values as defaults;
-``write_ini`` renders them as neat-python's INI file (saved with each run) and ``neat_config``
-parses that file back into a ``neat.Config``. How each NEAT4J setting maps onto neat-python:
-
-- weights: neat-python's ``r < weight_mutate_rate`` perturbs, ``r < mutate + replace`` redraws,
-  so PMutation 0.25 x PWeightReplaced 0.85 gives ``weight_replace_rate`` 0.2125 and
-  ``weight_mutate_rate`` 0.25 x 0.15 = 0.0375.
-- weight scale (not in the paper): neat-python's example values, initial and replacement
-  weights N(0, 1), perturbation N(0, 0.5), clamped to [-30, 30]. A pilot with the clamp at
-  +-1000 reached no better fitness in 3,000 generations (-0.282 vs -0.274, population 30).
-- toggling: neat-python redraws the ``enabled`` flag (it flips in half the cases), so
-  PToggleLink 0.0001 becomes ``enabled_mutate_rate`` 0.0002.
-- no biases: bias initialised with mean 0 and deviation 0 and never mutated, so every bias is 0.0
-  exactly; ``response`` is fixed at 1.0 the same way.
-- one species: ``compatibility_threshold`` 1e9, far above any genome distance; with
-  ``species_elitism`` 1 that species is never removed as stagnant, so a 100,000-generation run
-  cannot go extinct. ``elitism`` 1 keeps the species' best, as NEAT4J does.
-- sparse start: ``partial_nodirect`` with ``connection_fraction`` 1/3, i.e. 10 of the 30
-  input-output links. This is our reading, not a published number: the paper's best NEAT network
-  has 17 genes with 2 hidden neurons, which in neat-python's count (output and hidden node genes
-  plus enabled connections) is 5 nodes + 12 links = 10 initial links plus the net one link each of
-  the 2 node splits adds.
-- activations: neat-python gives every new node ``activation_default``; the adapter
-  (``baselines.neat.algorithm``) sets the output nodes to ``output_activation`` when it creates
-  the population, and ``activation_mutate_rate`` is 0, so outputs stay ``identity`` (moves are
-  signed millimetres of any size; a squashed output could not express them, NEAT4J needs a
-  linear output function for the same reason) and hidden nodes are ``tanh`` as in EANT2 and
-  NEAT4J. neat-python's tanh is tanh(2.5 z); the factor 2.5 is a rescaling of the incoming
-  weights, and the built-in keeps the INI file usable with plain neat-python.
-- neat-python always recombines two parents drawn from the best ``survival_threshold`` fraction
-  (possibly the same one twice); it has no crossover probability to set.
-- genomes: ``neat_config`` makes neat-python use ``FastGenome`` (``baselines.neat.genome``: the
-  same draws and genomes as ``DefaultGenome``, faster) and ``OneSpeciesSet``; neither changes a
-  setting or a result.
+``NEATParams`` holds every neat-python setting the adapter uses, with the paper's NEAT4J
+settings (section 4.1) mapped onto neat-python's keys as defaults; ``write_ini`` renders them as
+neat-python's INI file (saved with each run) and ``neat_config`` parses that file back into a
+``neat.Config`` that uses ``FastGenome`` and ``OneSpeciesSet``. How each NEAT4J setting maps,
+and which values are our reading rather than published: docs/design.md, "NEAT4J's settings
+in neat-python".
 """
 
 from __future__ import annotations
@@ -64,7 +33,8 @@ INIT_TYPES: tuple[str, ...] = ("gaussian", "uniform")
 
 @dataclasses.dataclass(frozen=True)
 class NEATParams:
-    """Every neat-python setting of the NEAT baseline (section 4.1; see the module docstring)."""
+    """Every neat-python setting of the NEAT baseline (section 4.1; docs/design.md,
+    "NEAT4J's settings in neat-python")."""
 
     pop_size: int = 150  # the paper's larger population; 30 is the other size it tried
     num_inputs: int = 10
@@ -72,7 +42,7 @@ class NEATParams:
     num_hidden: int = 0
     feed_forward: bool = True
     initial_connection: str = "partial_nodirect"  # "sparse" start
-    connection_fraction: float = 1 / 3  # 10 of 30 input-output links (module docstring)
+    connection_fraction: float = 1 / 3  # 10 of 30 input-output links (docs/design.md)
     # speciation: one species
     compatibility_threshold: float = 1e9
     compatibility_disjoint_coefficient: float = 1.0
