@@ -1,39 +1,12 @@
 """NEAT through neat-python 2.0.0: the paper's baseline (section 4.1) as an ``Algorithm``.
 
-``step`` runs one generation of neat-python's own loop, ``neat.Population.run(fitness, 1)``:
-its evaluation callback, reproduction (elitism, crossover, mutation), stagnation and
-speciation. Only the fitness evaluation is ours: every genome of the population on all tasks at
-once with the vectorised evaluator (``baselines.neat.evaluate``, equal to
-``neat.nn.FeedForwardNetwork.activate``), the task's fitness batched over the population.
-Settings: ``baselines.neat.config`` (docs/design.md, "The NEAT baseline").
-
-State. neat-python keeps its evolving state in mutable objects; ``NEATState`` holds all of it
-explicitly: the population (genomes), the species set, the next genome/species/node keys, the
-innovation counter and the state of Python's global ``random``. ``step`` rebuilds the
-``Population`` around a copy of the species set and leaves the input state as it was (only
-the genomes' ``fitness`` attribute is written, as neat-python requires, with the same value
-each time), so a state can be stepped again or pickled at any point: that is the checkpoint.
-
-Randomness. neat-python draws every random number from Python's global ``random`` module and
-offers no other way. ``init`` seeds it with ``random.seed(seed)``, ``seed`` drawn from the
-run's ``numpy.random.Generator``; each call swaps the run's ``random`` state in, runs
-neat-python and swaps the caller's state back, so a run depends on its state alone and the
-rest of the process does not see its draws (not thread-safe: ``random`` is global).
-
-Genomes: ``FastGenome`` (``baselines.neat.genome``; neat-python's ``DefaultGenome`` with the
-same random draws and results, faster reproduction); ``NEAT(params, neat.DefaultGenome)`` runs
-neat-python's own, for comparison (tests, bench).
-
-Episodic tasks (``eant2.episodic``, e.g. pole balancing): the population is scored by
-``task.rollout`` on neat-python's ``RecurrentNetwork`` phenotypes (``baselines.neat.recurrent``)
-when ``feed_forward`` is False (refused on a one-step task), else on the vectorised feed-forward
-evaluator (``baselines.neat.evaluate.FeedForwardPolicy``, e.g. on the servo loop). The first
-genome of a generation that passes the task's success test (in population order) solves the run:
-``evaluations_to_solve`` counts the genomes evaluated up to it, the metrics gain ``solved`` and
-the task's ``replay`` of it, and later steps repeat them.
-
-Long runs: species' ``fitness_history`` is kept as its maximum only (all DefaultStagnation
-reads) so that a generation costs the same at 100 and at 100,000.
+``step`` runs one generation of neat-python's own loop, ``neat.Population.run(fitness, 1)``;
+only the fitness evaluation is ours, the whole population on all tasks at once
+(``baselines.neat.evaluate``). neat-python keeps its state in mutable objects and draws from
+Python's global ``random``, so ``NEATState`` holds all of it, ``random``'s state included,
+explicitly: a state can be stepped again or pickled (the checkpoint) at any point. The state,
+the randomness, episodic tasks and long runs: docs/design.md, "The NEAT adapter"; the settings:
+``baselines.neat.config``.
 """
 
 from __future__ import annotations
@@ -77,7 +50,8 @@ T = TypeVar("T")
 
 @dataclasses.dataclass(frozen=True)
 class NEATState:
-    """Everything a NEAT run needs to continue: the checkpoint (see the module docstring).
+    """Everything a NEAT run needs to continue: the checkpoint (docs/design.md,
+    "The NEAT adapter").
 
     ``population`` is the generation to be evaluated next (number ``generation``, 0-based);
     ``best`` the best genome evaluated so far, ``best_test_fitness`` its test-set fitness.
@@ -190,7 +164,8 @@ STATE_CLASSES: tuple[type, ...] = (
 
 @ALGORITHMS.register("neat", NEATParams, STATE_CLASSES)
 class NEAT:
-    """neat-python's NEAT with the paper's settings (module docstring; ``NEATParams``)."""
+    """neat-python's NEAT with the paper's settings (docs/design.md, "The NEAT adapter";
+    ``NEATParams``)."""
 
     def __init__(self, params: NEATParams, genome_type: type = FastGenome) -> None:
         self.params = params
