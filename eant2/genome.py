@@ -1,39 +1,10 @@
-"""The linear genome of EANT2's Common Genetic Encoding (CGE).
+"""The linear genome of EANT2's Common Genetic Encoding (CGE; paper Sec. 2.2).
 
-Siebel, Krause & Sommer (DAGM 2007), Sec. 2.2; docs/design.md, "The genome". A genome is
-a sequence of genes stored as parallel, read-only numpy arrays ``kind``, ``id``, ``weight``,
-``arity``; every gene carries exactly one weight, so ``len(genome)`` is the number of weights
-CMA-ES optimises.
-
-=========  ==========================  ===============================================
-kind       ``id`` means                value contributed to the parent neuron
-=========  ==========================  ===============================================
-neuron     unique neuron id            ``w * phi(sum of its arity children's values)``
-input      input index ``i``           ``w * x_i``
-bias       (always 0)                  ``w * 1.0``
-forward    source neuron id ``s``      ``w * (output of s, this step)``
-recurrent  source neuron id ``s``      ``w * (output of s, previous step; 0 at first)``
-=========  ==========================  ===============================================
-
-A neuron's children are the ``arity`` sub-genomes that directly follow it (a sub-genome is a
-neuron with its children, or one non-neuron gene). The genome is the concatenation of the
-``n_outputs`` output sub-genomes, each rooted at an output neuron; network output ``j`` is the
-value of the ``j``-th of them. A neuron's *output* (what jumpers read) is ``phi(sum)``, before its
-own gene weight. ``phi`` is ``output_activation`` for the output neurons and
-``hidden_activation`` for all others, from ``identity``, ``tanh``, ``sigmoid``.
-
-Neuron ids: the output neurons of ``minimal`` are ``0 .. n_outputs-1``; ``eant2.mutation`` gives
-every new hidden neuron a fresh id drawn at random (see ``mutation.new_neuron_id``), not
-``max id + 1``. So ``hidden_neurons()`` names a neuron's *ancestry*: two genomes have the same
-hidden-neuron set exactly when they descend from a common ancestor by connection changes only,
-which is the paper's "similar" (Sec. 2.2, Selection). With ``max id + 1`` and no neuron removal
-the set would always be ``{n_outputs, ..., n_outputs + h - 1}``, making "similar" mean merely
-"same number of hidden neurons". ``structure_key()`` is canonical (``eant2.structure``): the
-same structure reached along two paths, with other neuron ids or children in another order, is
-one structure (a duplicate).
-
-A ``Genome`` is validated on construction and its arrays cannot be written, so every ``Genome``
-that exists is valid; ``validate()`` raises ``ValueError`` naming the violated rule.
+A genome is a sequence of genes stored as parallel, read-only numpy arrays, one weight per gene,
+so ``len(genome)`` is the number of weights CMA-ES optimises and the genome can be evaluated
+without being decoded into a graph. Every ``Genome`` that exists is valid: it is checked on
+construction and its arrays cannot be written. The gene kinds, how a genome computes, neuron
+ids and structure keys, and the JSON form: docs/design.md, "The genome".
 """
 
 from __future__ import annotations
