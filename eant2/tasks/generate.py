@@ -1,38 +1,11 @@
 """Seeded generator of the visual-servoing data set (docs/design.md, "The visual-servoing
 benchmark").
 
-The paper (Sec. 3) states 29 teach poses, 1023 start poses each paired with a teach pose, a sensor
-of 8/3 mm x 2 mm and three reference values measured on its data: not moving scores F = -0.85, one
-undamped Image-Jacobian step F = -0.61, and the 10 inputs span a 4-dimensional subspace
-(covariance eigenvalues about 1.70, 0.71, 0.13, 0.04). Focal length, marker geometry, pose ranges
-and contact distance are not published; ``Ranges`` holds the values we calibrated so that our
-data reproduces the three anchors (full reasoning: ``eant2/tasks/data/CONVENTIONS.md``).
-
-World: the object lies in the plane z = 0 of its frame, markers at the corners of a 43 x 38.4 mm
-rectangle; the camera (f = 6 mm) looks straight down at it (``R = diag(1, -1, -1)`` for every
-pose, so the object plane is parallel to the sensor and poses differ only in camera position).
-Depth = camera height above the object; the camera touches the object at depth 50 mm.
-
-Sampling (one ``SeedSequence(seed)`` spawns the teach, training and test generators; every set
-is stratified, a Latin hypercube per teach pose, see ``_stratified``):
-
-- teach pose: depth ``Z*`` uniform in ``teach_depth`` = [185, 390] mm; lateral position uniform
-  over the positions at that depth where every marker is >= ``teach_margin`` = 0.1 mm inside the
-  sensor (a teach pose shows the whole object);
-- start pose i: paired with teach pose ``pairing[i]`` (each teach pose 35 or 36 times, random
-  order); depth uniform in ``start_depth`` = [220, 625] mm cut to ``depth_ratio`` = [0.5, 1.6]
-  times ``Z*`` (only ``220 <= Z <= 1.6 Z*`` binds); lateral position uniform over the positions
-  where every marker is >= ``start_margin`` = 0.025 mm inside the sensor.
-
-Why (CONVENTIONS.md has the numbers): the undamped Image Jacobian of this geometry is exact in x/y
-but linearises 1/Z, leaving exactly ``(r - 1) / (2 - r)`` times the start image error, r = Z/Z*;
-it has a pole at r = 2 (the step would go through the object), so ``r <= 1.6`` and the share of
-start poses farther than their teach pose set the Jacobian anchor. The lateral freedom (sensor
-size minus the marker image and the margins) sets the no-move anchor and the two large
-eigenvalues, whose ratio is about the sensor's aspect after the margins. The two small
-eigenvalues are the spread of the image distances (~1/Z) and of the scale error (~1/Z* - 1/Z):
-teach and start depths drawn from their own ranges (not start = ratio x teach, which makes the
-two nearly collinear) give the paper's 0.13 : 0.04.
+The paper (Sec. 3) publishes the pose counts, the sensor and three reference values measured on
+its data, but not the focal length, the marker geometry, the pose ranges or the contact
+distance; ``Ranges`` holds the values we calibrated so that our data reproduces those anchors.
+The world, the sampling of teach and start poses, and why these ranges reproduce the paper:
+``eant2/tasks/data/CONVENTIONS.md``.
 """
 
 from __future__ import annotations
