@@ -1,33 +1,13 @@
 """Score a controller on the visual-servoing benchmark, in one step or in a closed loop.
 
 ``python -m eant2.evaluate CONTROLLER [--steps K] [--damping A] [--dataset NAME] [--data FILE]
-[--json]``. CONTROLLER is a controller JSON file, told apart by its keys (``formats()``): an
-EANT2 genome in its JSON form (what an EANT2 run logs as ``best/genome.json``) or a NEAT
-genome (``best/neat_genome.json``); or ``jacobian`` (the undamped Image Jacobian with the exact
-current depth, recomputed at every step), ``jacobian_fixed_depth`` (the same with one fixed
-depth guess, the set's mean teach depth), ``jacobian_teach_depth`` (with each task's teach-pose
-depth) or ``no_move``. An EANT2 genome's recurrent connections
-carry their state from step to step of the loop. Download a run's file from MLflow with
-``mlflow artifacts download``. Files are only read: JSON, no code runs.
-
-Without ``--steps`` it prints the one-step fitness (Eq. (1)) on the training and test start
-poses, as the paper scores a controller, and the controller's size and hidden neurons. With
-``--steps K --damping A`` it runs the look-and-move loop of ``eant2.tasks.closedloop`` for K
-steps, moving by A times the controller's output, and prints per step F, the share of tasks
-within 0.01 mm RMS image error and the share that failed (lost a marker, touched the object);
-``train_fitness``/``test_fitness`` are then F after step K (K = 1, A = 1: the one-step figures).
-``--dataset`` names a shipped data set (v2, the default; v1) or a test set of
-``eant2.tasks.testsets`` (v2-unseen, v2-noise-0.005, v2-noise-0.02; a noise set scores its
-test set only); ``--data`` reads a copy of that set's file from elsewhere.
-
-``--task NAME`` replays an EANT2 genome on an episodic task instead (a pole-balancing variant
-of ``eant2.tasks.pole``, e.g. ``double_pole_no_velocities``): the task's ``replay`` figures,
-the steps balanced from the standard start (up to 100,000), ``solved`` and, where the
-definition has it, ``generalisation`` (starts of 625 balanced).
-
-The formats and their loaders are ``eant2.controllers``'s (other packages declare theirs as entry
-points there). A file that is missing, not JSON or not a valid controller,
-and a data file that fails its checksum, end with one line on stderr (``error: ...``), status 2.
+[--json] [--task NAME]``. CONTROLLER is an EANT2 or NEAT genome JSON file (what a run logs as
+``best/genome.json`` or ``best/neat_genome.json``; only read, no code runs) or a named
+reference controller (``jacobian``, ``no_move``, ...). Without ``--steps`` it prints the
+paper's one-step fitness on the training and test start poses; with ``--steps K --damping A``
+the look-and-move loop of ``eant2.tasks.closedloop``; ``--task`` replays a genome on an
+episodic task. Bad input ends with one line on stderr, status 2. Every option and what it
+prints: docs/own-task.md, "Scoring a network on the benchmark".
 """
 
 from __future__ import annotations
