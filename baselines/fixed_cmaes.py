@@ -164,7 +164,7 @@ class FixedCMAES:
         self.params = params
 
     def genome(self, task: Task | EpisodicTask) -> Genome:
-        """The fixed structure for ``task`` (weights 0; module docstring, ``structure``)."""
+        """The fixed structure for ``task`` (weights 0; docs/design.md, "The fixed network")."""
         p = self.params
         roles = (p.hidden_activation, p.output_activation)
         if p.structure == "igel" and getattr(task, "markovian", True):

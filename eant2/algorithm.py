@@ -53,8 +53,8 @@ class EANT2Params:
     (``eant2.mutation``: the paper names the operators only). Where the CMA-ES jobs run is not
     a parameter of the algorithm: ``EANT2(params, execution=...)``. ``cma_popsize`` None means
     pycma's ``4 + int(3 ln n)``. The switches ``exploit_population``, ``cma_pycma_stops``,
-    ``similarity``, ``initial_inputs`` and ``mutation_remove_keeps_bias`` are described in the
-    module docstring.
+    ``similarity``, ``initial_inputs`` and ``mutation_remove_keeps_bias`` are described in
+    docs/design.md, "Generations and metrics".
     ``mutation_add_recurrent``: the add-recurrent-connection operator's weight (paper, Sec. 2.2:
     recurrent connections are part of the genome); 0 by default, as the one-step benchmark
     refuses it; the pole experiment's setting is in ``conf/experiment/per_algorithm``.
