@@ -5,8 +5,8 @@ arrays per call. ``fitness_rows`` makes two per candidate and reduces its row at
 ``_quiet``, a branch-free loop that LLVM vectorises, scores the tasks where no badness term is
 active (the usual case near a good controller) and flags the others; ``_task`` then scores each
 flagged task with every branch. Both compute what the numpy path computes, operation for
-operation and in the same order (Eq. (1) and the badness terms of the ``visual_servoing``
-module docstring), so the values are equal bit for bit, not only to rounding:
+operation and in the same order (Eq. (1) and the badness terms of
+``VisualServoing.evaluate``), so the values are equal bit for bit, not only to rounding:
 
 - every numpy branch over the whole batch (``workspace``'s "all moves inside", contact only if
   some ``dz`` exceeds ``min_travel``, visibility only at the tasks whose bound lies outside the

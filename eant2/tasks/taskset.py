@@ -1,7 +1,7 @@
 """One set of start poses of the visual-servoing benchmark and its precomputed per-task constants.
 
-``task_set`` derives, from the frozen arrays, what the fitness's fast path needs (module docstring
-of ``eant2.tasks.visual_servoing``): current and teach image features, depths, the 10 controller
+``task_set`` derives, from the frozen arrays, what the fitness's fast path needs (docstring
+of ``VisualServoing.evaluate``): current and teach image features, depths, the 10 controller
 inputs, the marker centroid in the camera frame, its teach image and scale, the depth left before
 contact.
 """
@@ -25,9 +25,10 @@ class TaskSet:
     """One set of start poses (training or test) with everything the fitness precomputes.
 
     features, teach_features: (N, 8); depths: (N,); inputs: (N, 10); the rest are the fast path's
-    per-task constants (module docstring): ``centroid`` (2, N) marker centroid in the camera frame
-    (u row, v row: contiguous for the in-place arithmetic), ``teach_centroid`` (2, N) its image at
-    the teach pose, ``teach_scale`` (N,) ``f / Z*``, ``travel`` (N,) depth left before contact.
+    per-task constants (``VisualServoing.evaluate``): ``centroid`` (2, N) marker centroid in the
+    camera frame (u row, v row: contiguous for the in-place arithmetic), ``teach_centroid``
+    (2, N) its image at the teach pose, ``teach_scale`` (N,) ``f / Z*``, ``travel`` (N,) depth
+    left before contact.
     """
 
     features: FloatArray

@@ -1,32 +1,12 @@
-"""The simulated 3-DOF eye-in-hand visual-servoing benchmark (paper Sec. 3; docs/design.md).
+"""The simulated 3-DOF eye-in-hand visual-servoing benchmark (paper Sec. 3; docs/design.md,
+"The visual-servoing benchmark").
 
-``load_task()`` reads the frozen data set ``data/visual_servoing.npz`` (checksum verified) and
-returns a ``VisualServoing`` task: 1023 training and 1023 test start poses, each paired with one of
-29 teach poses. A controller maps the 10 inputs of a task (image error ``y* - y`` and the two image
-diagonals) to one relative camera move ``(dx, dy, dz)`` in the camera frame (mm); the fitness of
-a batch of moves is Eq. (1) of the paper,
-
-    F = -sqrt( mean_i ( 1/4 sum_j ||y*_j - y_ij||^2 + b_i ) ),
-
-with ``y_i`` the image features after the move and ``b_i`` the badness:
-
-- visibility: ``1/4 sum_j (o_j / VISIBILITY_SCALE)^2``, ``o_j`` the distance (mm) by which marker j
-  lies outside the sensor after the move;
-- contact: the camera touches the object when its depth reaches ``contact_distance``; the move
-  stops there (the executed move is the commanded one scaled down along its line, so no point is
-  ever projected at depth <= 0) and ``b`` grows by the commanded penetration / ``CONTACT_SCALE``;
-- reach: each move component is clipped to ``+-MAX_MOVE`` mm (the workspace); the excess adds
-  ``excess / REACH_SCALE``.
-
-``b`` is capped at ``MAX_BADNESS`` and the per-task image term at ``MAX_IMAGE_ERROR``; a move with a
-NaN component scores both caps (the worst value), +-inf is clipped and gets ``MAX_BADNESS``. All
-pieces are continuous in the move, so a small change of move gives a small change of fitness.
-
-Fast path: markers lie in a plane parallel to the sensor, so after a move every marker has the
-same depth ``Z'`` and ``y_j = c + (f/Z') delta_j`` with ``c`` the image of the marker centroid
-and ``delta_j`` the fixed marker offsets (sum 0). Eq. (1)'s inner term is then exactly
-``|c* - c|^2 + (s* - f/Z')^2 mean_j |delta_j|^2`` (``s* = f/Z*``; the cross term vanishes),
-which needs no per-marker arrays and has no cancellation at the exact move.
+``load_task()`` reads a frozen data set (checksum verified) and returns a ``VisualServoing``
+task: 1023 training and 1023 test start poses, each paired with one of 29 teach poses. A
+controller maps a task's 10 inputs to one relative camera move ``(dx, dy, dz)`` (mm), scored
+by the paper's Eq. (1) plus a continuous badness, so the fitness is finite for every move and
+a small change of move gives a small change of fitness. The badness terms and the exact fast
+path: ``VisualServoing.evaluate``.
 """
 
 from __future__ import annotations
@@ -249,7 +229,32 @@ class VisualServoing:
         return geometry.exact_moves(start, self.teach_poses[pairing])
 
     def evaluate(self, moves: FloatArray, test: bool = False) -> Outcome:
-        """Per-task image error and badness of moves (..., N, 3) (module docstring)."""
+        """Per-task image error and badness of moves (..., N, 3).
+
+        The fitness of a batch of moves is Eq. (1) of the paper,
+        ``F = -sqrt(mean_i(1/4 sum_j ||y*_j - y_ij||^2 + b_i))``, with ``y_i`` the image
+        features after the move and ``b_i`` the badness:
+
+        - visibility: ``1/4 sum_j (o_j / VISIBILITY_SCALE)^2``, ``o_j`` the distance (mm) by
+          which marker j lies outside the sensor after the move;
+        - contact: the camera touches the object when its depth reaches ``contact_distance``;
+          the move stops there (the executed move is the commanded one scaled down along its
+          line, so no point is ever projected at depth <= 0) and ``b`` grows by the commanded
+          penetration / ``CONTACT_SCALE``;
+        - reach: each move component is clipped to ``+-MAX_MOVE`` mm (the workspace); the
+          excess adds ``excess / REACH_SCALE``.
+
+        ``b`` is capped at ``MAX_BADNESS`` and the per-task image term at ``MAX_IMAGE_ERROR``; a
+        move with a NaN component scores both caps (the worst value), +-inf is clipped and gets
+        ``MAX_BADNESS``. All pieces are continuous in the move.
+
+        Fast path: the markers lie in a plane parallel to the sensor, so after a move every
+        marker has the same depth ``Z'`` and ``y_j = c + (f/Z') delta_j``, with ``c`` the image
+        of the marker centroid and ``delta_j`` the fixed marker offsets (sum 0). Eq. (1)'s inner
+        term is then exactly ``|c* - c|^2 + (s* - f/Z')^2 mean_j |delta_j|^2`` (``s* = f/Z*``;
+        the cross term vanishes), which needs no per-marker arrays and has no cancellation at
+        the exact move.
+        """
         s = self.test if test else self.train
         moves = self._checked(s, moves)
         clipped = workspace(moves)
@@ -297,7 +302,7 @@ class VisualServoing:
         cu *= scale
         cv = np.subtract(cy, dy)
         cv *= scale
-        # Eq. (1), inner term, as centroid error plus scale error (module docstring).
+        # Eq. (1), inner term, as centroid error plus scale error (``evaluate``).
         error = np.subtract(tcx, cu)
         error *= error
         term = np.subtract(tcy, cv)
