@@ -1,32 +1,10 @@
 """Closed-loop (look-and-move) visual servoing: a controller applied again and again.
 
-The paper scores one move per task. A look-and-move servo repeats: look (image features and the
-10 inputs at the current pose), move by ``damping`` times the controller's output, look again.
-``run`` does this for K steps on one set of start poses with the benchmark's own physics
-(``eant2.tasks.visual_servoing``): at each step the current pose's ``TaskSet`` is built by
-``taskset.task_set`` (projection, depths, inputs, depth left before contact), the move is
-scored by ``VisualServoing.evaluate`` (Eq. (1): image error plus badness for visibility,
-contact and reach) and executed as the one-step fitness executes it (``workspace`` clip,
-``stop_at_contact``), so step 1 with damping 1 is the one-step fitness, bit for bit.
-
-A task stops (its failure is counted, it moves no more) when after a move a marker lies outside
-the sensor (``lost_marker``), the camera reached the contact distance (``contact``) or the
-commanded move was not finite. A stopped task keeps the per-task term ``image error + badness``
-of its failing step in every later step's F; the robot stays where that move left it
-(``Trajectory.poses``), while the physics of later steps, which no longer concerns it, keeps its
-last valid pose (at contact depth the contact test divides by the depth left, zero there).
-
-Per step k = 1..K: ``fitness`` (Eq. (1) over all tasks), ``converged`` (share of tasks not
-stopped within ``CONVERGED_RMS`` mm RMS image error, ``sqrt(1/4 sum_j ||y*_j - y_j||^2)``),
-``failed`` (share stopped so far) and its parts ``lost_marker`` and ``contact``.
-
-A policy sees a ``View`` of the current step: the 10 inputs, the image features it observes
-(true ones plus the step's image noise, if the test set has any, ``eant2.tasks.testsets``) and
-the exact depth. Learned controllers use the inputs only (``from_controller``; a genome's
-network carries its recurrent state from step to step); the Image Jacobian (``jacobian``) the
-observed features and the exact depth, recomputed at every step; ``jacobian_fixed_depth`` one
-fixed depth guess instead (the set's mean teach depth), ``jacobian_teach_depth`` each task's
-teach-pose depth.
+The paper scores one move per task; a look-and-move servo repeats: look at the current pose,
+move by ``damping`` times the controller's output, look again. ``run`` does this for K steps
+with the benchmark's own physics (``eant2.tasks.visual_servoing``), so step 1 with damping 1 is
+the one-step fitness, bit for bit (docs/design.md, "Beyond the paper"). When a task stops and
+what each step reports: ``run`` and ``Trajectory``; what a policy sees: ``View``.
 """
 
 from __future__ import annotations
@@ -54,7 +32,15 @@ STEP_METRICS: tuple[str, ...] = ("fitness", "converged", "failed", "lost_marker"
 @dataclasses.dataclass(frozen=True)
 class View:
     """What a policy sees at one step: inputs (N, 10), observed features (N, 8), exact depths
-    (N,), the focal length and each task's teach-pose depth (N,), known from teaching."""
+    (N,), the focal length and each task's teach-pose depth (N,), known from teaching.
+
+    The observed features are the true ones plus the step's image noise, if the test set has
+    any (``eant2.tasks.testsets``). Learned controllers use the inputs only
+    (``from_controller``; a genome's network carries its recurrent state from step to step);
+    the Image Jacobian (``jacobian``) uses the observed features and the exact depth,
+    recomputed at every step; ``jacobian_fixed_depth`` one fixed depth guess instead (the set's
+    mean teach depth), ``jacobian_teach_depth`` each task's teach-pose depth.
+    """
 
     inputs: FloatArray
     features: FloatArray
@@ -136,8 +122,14 @@ def no_move(view: View) -> FloatArray:
 
 @dataclasses.dataclass(frozen=True)
 class Trajectory:
-    """Per-step figures (K,) of one closed loop (module docstring), where each task ended
-    (``poses`` (N, 4, 4)) and which tasks stopped (``stopped`` (N,))."""
+    """Per-step figures (K,) of one closed loop, where each task ended (``poses`` (N, 4, 4))
+    and which tasks stopped (``stopped`` (N,)).
+
+    Per step k = 1..K: ``fitness`` (Eq. (1) over all tasks), ``converged`` (the share of tasks
+    not stopped within ``CONVERGED_RMS`` mm RMS image error, ``sqrt(1/4 sum_j ||y*_j -
+    y_j||^2)``), ``failed`` (the share stopped so far) and its parts ``lost_marker`` and
+    ``contact``.
+    """
 
     fitness: FloatArray
     converged: FloatArray
@@ -194,6 +186,18 @@ def run(
     noise: FloatArray | None = None,
 ) -> Trajectory:
     """K = ``steps`` look-and-move steps from the training (or test) start poses.
+
+    At each step the current pose's ``TaskSet`` is built by ``taskset.task_set`` (projection,
+    depths, inputs, depth left before contact), the move is scored by
+    ``VisualServoing.evaluate`` (Eq. (1): image error plus badness for visibility, contact and
+    reach) and executed as the one-step fitness executes it (``workspace`` clip,
+    ``stop_at_contact``). A task stops (its failure is counted and it moves no more) when after
+    a move a marker lies outside the sensor (``lost_marker``), the camera reached the contact
+    distance (``contact``) or the commanded move was not finite. A stopped task keeps the
+    per-task term ``image error + badness`` of its failing step in every later step's F; the
+    robot stays where that move left it (``Trajectory.poses``), while the physics of later
+    steps, which no longer concerns it, keeps its last valid pose (at contact depth the contact
+    test divides by the depth left, zero there).
 
     ``noise`` (>= K, N, 8): image noise in mm added to the observed features at step k (row
     k - 1); the fitness is always measured on the true features.
