@@ -1,31 +1,11 @@
 """Evaluating linear genomes fast: ``compile(genome) -> Network``, batched over weight vectors.
 
-docs/design.md, "The two evaluators": two evaluators kept equal by tests, the paper's stack
-interpreter (``reference_forward``, ``reference_sequence``; in ``eant2.interpreter``, re-exported
-here) and this one. A ``Network`` is built once per structure (CMA-ES changes only weights) and
-``forward(W, X)`` evaluates a batch of weight vectors on all inputs with a few numpy operations
-per topological level of neurons, no Python loop over candidates or samples.
-
-How it computes. Every neuron's *pre-activation* is linear in the *columns*: the inputs and the
-bias (``[X, 1]``), the previous step's outputs of recurrent-jumper sources, and the outputs of
-the nonlinear (tanh, sigmoid) neurons. Identity neurons are linear too, so they are folded
-away: a neuron reading an identity neuron reads that neuron's columns instead (coefficients
-multiplied through, per candidate, in ``rows``). Only the nonlinear neurons then need levels,
-and chains of identity outputs joined by forward jumpers (what ``add_connection`` first creates
-from a minimal network) cost nothing. With ``rows (lam, n_neurons, n_columns)`` built per call:
-
-    values = rows[:, :, inputs] @ [X, 1]^T       # one GEMM shared by all candidates
-    values[:, level] = phi(rows[:, level, neurons before level end] @ values[:, :level end])
-    outputs = rows[:, outputs, neurons] @ values  # identity outputs, w_root folded into rows
-
-Rows are the nonlinear neurons by level, then the identity neurons (outputs in output order);
-samples are the last axis, so every level is a contiguous slice. Each row holds 1.0 on its own
-neuron column (no neuron reads itself within a step), so a level's matmul also adds the input
-sums the GEMM left in its rows, and the activation pass writes the result back in place.
-Recurrent jumpers read the previous step (0 at the first): ``forward`` is one step from that
-zero state, as the benchmark uses; ``forward_sequence`` runs an episode; ``start`` and ``step``
-run one step at a time, each candidate on its own observations (an episodic task feeds the
-outputs back as actions, ``eant2.episodic``).
+One of two evaluators kept equal by tests; the other is the paper's stack interpreter
+(``reference_forward``, ``reference_sequence``; in ``eant2.interpreter``, re-exported here). A
+``Network`` is built once per structure (CMA-ES changes only weights) and ``forward(W, X)``
+evaluates a batch of weight vectors on all inputs with a few numpy operations per topological
+level of nonlinear neurons, no Python loop over candidates or samples. How it computes, and how
+recurrent jumpers are stepped: docs/design.md, "The two evaluators".
 """
 
 from __future__ import annotations
