@@ -2,29 +2,10 @@
 
 pycma keeps the covariance matrix ``C`` and decomposes it (``O(n^3)``) about every iteration;
 at EANT2's sizes that and pycma's Python bookkeeping are most of a CMA-ES iteration. The
-Cholesky CMA-ES (Krause, Arbones & Igel, "CMA-ES with optimal covariance update and storage
-complexity", NeurIPS 2016) keeps a triangular factor ``A`` with ``C = A A^T`` instead and
-applies every term of the covariance update as a rank-one update of the factor (Krause &
-Igel, FOGA 2015): ``O(n^2)`` per term, no decomposition. Samples are ``y = A z`` and the
-evolution path of the step size uses ``A^-1 y = z``, as in that paper.
-
-The strategy is Hansen's CMA-ES as in his tutorial (arXiv:1604.00772, Table 1 and eq. (47)),
-with the parameter settings pycma uses by default: the weights ``ln((lam + 1) / 2) - ln i``
-including the negative ones of active CMA (scaled for zero decay and positive definiteness;
-their vectors normalised to Mahalanobis norm ``n``, ``w_i n / |z_i|^2``), ``c1``, ``cmu``,
-``cc``, cumulative step-size adaptation with ``cs`` and ``damps``, the ``h_sigma`` stall and its
-variance correction. The positive terms are applied first, then the negative ones as
-downdates; a downdate that would leave the factor indefinite is skipped (it cannot happen with
-these weights except through rounding).
-
-``maximise`` has the contract of ``eant2.cmaes.maximise`` (same ``CMAESSettings`` and
-``CMAESResult``): it maximises, evaluates the start vector and never returns anything worse,
-ranks non-finite fitness below every finite value, draws every random number from the run's
-``Generator`` (no global state), and stops by EANT2's rules only: the largest coordinate-wise
-standard deviation ``sigma sqrt(max C_ii)`` below ``std_tol`` or ``max_iterations``
-iterations. One guard of pycma's is kept for numerical sanity (``conditioncov``: the factor's
-diagonal spread says the condition number passed 1e14). The kernels are compiled by numba
-(``cache=True``, no threads) for one signature on import.
+Cholesky CMA-ES (Krause, Arbones & Igel, NeurIPS 2016) keeps a triangular factor ``A`` with
+``C = A A^T`` instead and applies every term of the covariance update as a rank-one update of
+the factor, ``O(n^2)`` per term. ``maximise`` has the contract of ``eant2.cmaes.maximise``.
+The strategy, its parameter settings and its stopping rules: docs/design.md, "CMA-ES".
 """
 
 from __future__ import annotations

@@ -1,30 +1,11 @@
 """Structural exploitation: CMA-ES optimisation of one structure's weights (paper, section 2.2).
 
 The only module that imports pycma (``cma``). EANT2 keeps a structure fixed and optimises its
-weights with CMA-ES (Hansen & Ostermeier) started at the parent's weights; this module wraps
-pycma's ask/tell loop so that it
-
-- maximises the fitness (pycma minimises: it is told the negated fitness);
-- stops when the largest coordinate-wise standard deviation ``es.stds.max()`` falls below
-  ``std_tol`` (paper 4.2: 0.00005), after ``max_iterations`` iterations (paper: 500), or when
-  one of pycma's own termination criteria fires (``tolfun``, ``tolx``, ``tolflatfitness``, ...:
-  not in the paper; ``pycma_stops=False`` switches off every one that has an option,
-  ``PYCMA_STOPS_OFF``, leaving the paper's two rules and pycma's ``noeffectaxis`` /
-  ``noeffectcoord``, which have none and fire only when a step no longer moves the mean in
-  double precision);
-- never touches numpy's global random state: ``seed=np.nan`` tells pycma not to seed, and
-  ``randn`` draws from our ``Generator``; mirrored sampling (``CMA_mirrors``) is off because
-  pycma's stochastic rounding of the number of mirrors calls ``np.random.rand``;
-- writes no files and prints nothing (``verb_log=0``, ``verb_disp=0``, ``verbose=-9``,
-  ``signals_filename=''`` - pycma treats ``None`` as "use the default file name");
-- handles a single weight: pycma refuses one-dimensional problems, so a dummy coordinate that
-  the fitness ignores is appended; population size and the stopping test use the real
-  coordinate only;
-- treats non-finite fitness values as worse than every finite one (they never become the
-  result and never reach pycma as NaN).
-
-The start vector is evaluated too and is the result if CMA-ES finds nothing better, so an
-optimisation never returns weights worse than where it started.
+weights with CMA-ES (Hansen & Ostermeier) started at the parent's weights; ``maximise`` wraps
+pycma's ask/tell loop so that it maximises, stops by the paper's rules (and, unless switched
+off, pycma's own), never touches numpy's global random state, writes no files, handles a
+single weight and never returns weights worse than its start. How each is done:
+docs/design.md, "CMA-ES".
 """
 
 from __future__ import annotations

@@ -1,28 +1,10 @@
 """EANT2's selection: rank-based, greedy, with explicit diversity (paper, section 2.2).
 
-"Our selection in the outer, structural exploration loop is rank-based and 'greedy', preferring
-individuals that have a larger fitness. In order to maintain diversity in the population, it
-also compares individuals by structure, ignoring their parameters. The operator makes sure that
-not more than 1 copy of an individual and not more than 2 similar individuals are kept."
-
-Here: candidates are ranked by fitness (best first; non-finite fitness ranks last; ties keep
-the candidates' order, so the result is deterministic) and taken greedily while
-
-- no more than ``max_copies`` of one structure (``genome.structure_key()``, weights ignored),
-- no more than ``max_similar`` structures with the same hidden-neuron set
-  (``genome.hidden_neurons()``: derived from each other by connection changes only)
-
-are in the population, until ``size`` individuals are selected. A structure's copies count
-towards its similarity group.
-
-``similarity="ancestry"`` takes the paper's sentence literally instead: "similar" means that
-one structure was derived from the other by connection changes only. Each individual carries
-its ``ancestry``: the ids (``eant2.exploration.structure_id``) of itself and of its ancestors
-back to the last one that gained a neuron (``eant2.exploration.ancestry_of``); two individuals
-are similar when one's id is in the other's ancestry. The relation is not transitive (two
-children of one parent are each similar to it, not to each other), so the rule is: a candidate
-is taken only if afterwards no selected individual has more than ``max_similar`` similar ones,
-itself included. On an equivalence (the hidden-neuron sets) this is the rule above.
+Candidates are ranked by fitness and taken greedily while the population keeps at most
+``max_copies`` of one structure and at most ``max_similar`` similar structures, so the result
+is deterministic and the population stays diverse. "Similar" has two readings, the same
+hidden-neuron set (the default) and the paper's literal one, ``similarity="ancestry"``:
+docs/design.md, "Selection".
 """
 
 from __future__ import annotations
@@ -34,7 +16,7 @@ from collections.abc import Hashable, Sequence
 
 from eant2.genome import Genome
 
-#: ``select``'s readings of "similar" (module docstring).
+#: ``select``'s readings of "similar" (docs/design.md, "Selection").
 SIMILARITY_RULES = ("hidden_neurons", "ancestry")
 
 
@@ -42,7 +24,7 @@ SIMILARITY_RULES = ("hidden_neurons", "ancestry")
 class Individual:
     """A population member: a genome with optimised weights and its training fitness.
 
-    ``ancestry``: for ``similarity="ancestry"`` only (module docstring); empty otherwise.
+    ``ancestry``: for ``similarity="ancestry"`` only (docs/design.md, "Selection"); empty otherwise.
     """
 
     genome: Genome
@@ -69,7 +51,7 @@ def select(
     max_similar: int = 2,
     similarity: str = "hidden_neurons",
 ) -> tuple[Individual, ...]:
-    """Greedy diverse selection of up to ``size`` individuals (see the module docstring)."""
+    """Greedy diverse selection of up to ``size`` individuals (docs/design.md, "Selection")."""
     for name, value in (("size", size), ("max_copies", max_copies), ("max_similar", max_similar)):
         if value < 1:
             raise ValueError(f"selection: {name} must be >= 1, got {value}")
