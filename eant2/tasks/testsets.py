@@ -1,27 +1,12 @@
 """Frozen test sets beyond the paper's: unseen teach poses, and image noise.
 
-The paper's test set reuses the 29 teach poses of training and sees exact image features. Two
-further files of v2's family (same arrays, same generator ``eant2.tasks.generate``, own seeds;
-``eant2/tasks/data/CONVENTIONS.md``, "Test sets beyond the paper") ask how far a controller
-generalises:
-
-- ``v2-unseen`` (``visual_servoing_v2_unseen.npz``): ``generate(V2)`` with seed ``UNSEEN_SEED``
-  instead of 2007, i.e. 29 new teach poses drawn from v2's ranges and 2 x 1023 new start poses
-  paired with them; both of its sets are unseen, its test set is the one to quote.
-- ``v2-noise-0.005`` and ``v2-noise-0.02`` (one file, ``visual_servoing_v2_noise.npz``): v2's
-  arrays unchanged plus ``test_noise`` (``NOISE_STEPS``, 1023, 8), standard normal draws of seed
-  ``NOISE_SEED``, stored as arrays (not as a seed) so a score never depends on numpy's
-  generator staying the same; the checksum covers them. The set of sd ``s`` (mm) adds
-  ``s * test_noise[k - 1]`` to the current image features ``y`` of the test start poses at step
-  k of a closed loop (step 1: the one-step fitness): the controller sees the noisy features
-  (image error ``y* - y``, the two diagonals, and for the Image Jacobian the interaction matrix;
-  the teach image ``y*`` and the depth stay exact), the fitness is measured on the true ones.
-  Both levels share the draws (common random numbers: they differ by the sd alone). Only the
-  test start poses carry noise; the set evaluates the test set only.
-
-``load_scenario(name)`` takes these names and those of ``dataset.DATASETS``; ``load_task()`` and
-its default are untouched. ``python -m eant2.tasks.testsets [--write]`` regenerates the files
-(prints the checksums; ``--write`` overwrites the shipped files).
+The paper's test set reuses the 29 teach poses of training and sees exact image features; two
+further files of v2's family ask how far a controller generalises: ``v2-unseen`` (new teach
+and start poses) and ``v2-noise-0.005`` / ``v2-noise-0.02`` (stored noise on the features the
+controller sees). ``load_scenario(name)`` loads these and the shipped data sets; ``python -m
+eant2.tasks.testsets [--write]`` regenerates the files and prints their checksums (``--write``
+overwrites the shipped files). What each set holds: ``eant2/tasks/data/CONVENTIONS.md``, "Test
+sets beyond the paper".
 """
 
 from __future__ import annotations
