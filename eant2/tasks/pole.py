@@ -1,27 +1,12 @@
 """Pole balancing, the field's yardstick for neuroevolution, as episodic tasks.
 
-Three variants (``VARIANTS``; physics in ``eant2.tasks.cartpole``):
-
-- ``single_pole``: one pole, 4 inputs (x, x', th, th'), success = ``BALANCE_STEPS`` balanced;
-- ``double_pole``: two poles with velocities (Markovian), 6 inputs, success the same
-  (Stanley & Miikkulainen 2002, Sec. 4.3, "double pole balancing with velocities");
-- ``double_pole_no_velocities``: 3 inputs (x, th_1, th_2), so a controller needs memory.
-  Gruau et al. (1996)'s damping fitness over ``DAMPING_STEPS`` steps, F = 0.1 f1 + 0.9 f2 with
-  f1 = t / 1000 and f2 = 0 if t < 100 else 0.75 / sum of (|x| + |x'| + |th_1| + |th_1'|) over
-  the last ``DAMPING_WINDOW`` steps; a candidate that balances the 1,000 steps is then tested
-  for ``BALANCE_STEPS`` from the standard start and must balance at least
-  ``GENERALISATION_PASS`` of the 625 ``generalisation_starts`` for 1,000 steps each
-  (Stanley & Miikkulainen 2002, Sec. 4.3; Gruau et al. 1996). Each start is its own episode with
-  its own state and failure flag, so no failure carries over from one start to the next.
-
-With velocities the fitness is the fraction of ``BALANCE_STEPS`` balanced (NEAT's fitness, the
-steps balanced, scaled to [0, 1]). The network's outputs are forces: output 0 clipped to
-[-1, 1] times ``MAX_FORCE`` (NaN = no force), our choice, so that the minimal network (all
-weights 0) pushes with 0 N and tanh or identity outputs both work.
-
-The task is its own ``eant2.episodic.Environment`` (``reset``, ``observe``, ``advance``) for the
+Three variants (``VARIANTS``; physics in ``eant2.tasks.cartpole``): ``single_pole``,
+``double_pole`` (two poles with velocities, Markovian) and ``double_pole_no_velocities``
+(positions only, so a controller needs memory), scored as Stanley & Miikkulainen (2002) and
+Gruau et al. (1996) score them. The task is its own ``eant2.episodic.Environment`` for the
 protocol's generic loop; its scores come from the fused kernel ``eant2.tasks.pole_kernel``,
-which computes the same episodes in one compiled loop.
+which computes the same episodes in one compiled loop. Each variant's inputs, fitness and
+success test: ``PoleBalancing``.
 """
 
 from __future__ import annotations
@@ -60,8 +45,28 @@ START_ANGLE = {True: 1.0 * math.pi / 180.0, False: 4.5 * math.pi / 180.0}
 
 @dataclasses.dataclass(frozen=True)
 class PoleBalancing:
-    """One variant (module docstring); implements ``eant2.episodic.EpisodicTask`` and is its
-    own ``Environment`` (states ``(lam, E, 2 + 2 n_poles)``)."""
+    """One variant; implements ``eant2.episodic.EpisodicTask`` and is its own ``Environment``
+    (states ``(lam, E, 2 + 2 n_poles)``).
+
+    - ``single_pole``: one pole, 4 inputs (x, x', th, th'), success = ``BALANCE_STEPS``
+      balanced;
+    - ``double_pole``: two poles with velocities (Markovian), 6 inputs, success the same
+      (Stanley & Miikkulainen 2002, Sec. 4.3, "double pole balancing with velocities");
+    - ``double_pole_no_velocities``: 3 inputs (x, th_1, th_2), so a controller needs memory.
+      Gruau et al. (1996)'s damping fitness over ``DAMPING_STEPS`` steps, F = 0.1 f1 + 0.9 f2
+      with f1 = t / 1000 and f2 = 0 if t < 100 else 0.75 / sum of (|x| + |x'| + |th_1| +
+      |th_1'|) over the last ``DAMPING_WINDOW`` steps; a candidate that balances the 1,000
+      steps is then tested for ``BALANCE_STEPS`` from the standard start and must balance at
+      least ``GENERALISATION_PASS`` of the 625 ``generalisation_starts`` for 1,000 steps each
+      (Stanley & Miikkulainen 2002, Sec. 4.3; Gruau et al. 1996). Each start is its own
+      episode with its own state and failure flag, so no failure carries over from one start
+      to the next.
+
+    With velocities the fitness is the fraction of ``BALANCE_STEPS`` balanced (NEAT's
+    fitness, the steps balanced, scaled to [0, 1]). The network's outputs are forces: output 0
+    clipped to [-1, 1] times ``MAX_FORCE`` (NaN = no force), our choice, so that the minimal
+    network (all weights 0) pushes with 0 N and tanh or identity outputs both work.
+    """
 
     name: str
     n_poles: int
@@ -205,7 +210,7 @@ class PoleBalancing:
 def damping_fitness(steps: NDArray[np.int64], wiggles: FloatArray) -> FloatArray:
     """Gruau's F = 0.1 f1 + 0.9 f2 ``(lam,)`` from the steps balanced ``(lam,)`` and the sums
     of |x| + |x'| + |th_1| + |th_1'| over the last ``DAMPING_WINDOW`` of them ``(lam,)``
-    (module docstring). A sum of exactly 0 (a perfectly still system) scores f2 = 0.75 / 1e-12
+    (``PoleBalancing``). A sum of exactly 0 (a perfectly still system) scores f2 = 0.75 / 1e-12
     rather than infinity: always finite."""
     f1 = steps / DAMPING_STEPS
     f2 = np.where(steps >= DAMPING_WINDOW, 0.75 / np.maximum(wiggles, 1e-12), 0.0)
