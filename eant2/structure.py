@@ -1,27 +1,11 @@
 """The canonical form of a genome's structure: what EANT2's selection calls "the same structure".
 
-Siebel, Krause & Sommer (DAGM 2007), Sec. 2.2, Selection: "not more than 1 copy of an
-individual" is kept, comparing individuals "by structure, ignoring their parameters". Two
-genomes are the same structure when one becomes the other by
-
-- reordering the children of any neuron (a neuron sums its children: their order is not part of
-  the function), recursively, and
-- renaming neurons (ids are labels; jumpers follow their source's new name),
-
-while the ``n_outputs`` output sub-genomes keep their order (output ``j`` is positional) and
-weights are ignored. The key of a structure is the genome written in a canonical gene order, with
-neurons numbered ``0, 1, ...`` in that order and each jumper naming its source's number.
-
-The canonical order sorts every neuron's children by a *colour* that does not depend on gene
-order: colour refinement (1-dimensional Weisfeiler-Leman) on the genome's graph. A gene starts
-coloured by its kind, input index and output position; each round a gene's colour becomes
-(its colour, its parent's, its children's as a multiset, its jumper source's, its readers' as a
-multiset) renamed to small integers by sorting, until no colour class splits. Siblings of one
-colour are kept in gene order. For those the key is canonical whenever such siblings are
-interchangeable (an automorphism swaps them), which refinement guarantees for trees and for
-every structure the mutation operators make in practice; an exotic symmetric jumper graph that
-refinement cannot tell apart may at worst get two keys, never one key for two structures: the
-key always spells the whole structure out, so different structures never share it.
+Selection keeps "not more than 1 copy of an individual", comparing individuals "by structure,
+ignoring their parameters" (paper Sec. 2.2). The key of a structure is the genome written in a
+canonical gene order (children sorted by a colour from colour refinement), with neurons
+numbered in that order and weights left out, so two paths to one structure give one key and
+two structures never share a key. What counts as the same structure: docs/design.md, "The
+genome"; how the colours are computed: ``colours``.
 """
 
 from __future__ import annotations
@@ -52,7 +36,19 @@ def _children(parent: NDArray[np.int64]) -> list[list[int]]:
 
 
 def colours(kind: NDArray[np.int8], ids: NDArray[np.int64], layout: Layout) -> list[int]:
-    """The stable colour of every gene ``(n_genes,)`` (module docstring)."""
+    """The stable colour of every gene ``(n_genes,)``, independent of gene order.
+
+    Colour refinement (1-dimensional Weisfeiler-Leman) on the genome's graph: a gene starts
+    coloured by its kind, input index and output position; each round a gene's colour becomes
+    (its colour, its parent's, its children's as a multiset, its jumper source's, its readers'
+    as a multiset) renamed to small integers by sorting, until no colour class splits. The
+    canonical order sorts every neuron's children by colour and keeps siblings of one colour in
+    gene order. For those the key is canonical whenever such siblings are interchangeable (an
+    automorphism swaps them), which refinement guarantees for trees and for every structure the
+    mutation operators make in practice; an exotic symmetric jumper graph that refinement
+    cannot tell apart may at worst get two keys, never one key for two structures: the key
+    always spells the whole structure out.
+    """
     n = int(kind.shape[0])
     kinds, labels = kind.tolist(), ids.tolist()
     parent = layout.parent.tolist()
