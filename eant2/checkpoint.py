@@ -1,27 +1,11 @@
 """Checkpoints: an algorithm's state saved atomically and loaded only after it is verified.
 
 Used by the pipeline for every method: the state returned by ``init``/``step`` is the
-checkpoint (docs/design.md, "Checkpoints, interruption and corrupt input"). A checkpoint file is
-
-1. the magic line ``EANT2-CHECKPOINT`` (newline-terminated);
-2. one line of JSON, the header: ``format`` (version), ``algorithm`` (registry name),
-   ``fingerprint`` (of the run's configuration, chosen by the caller, see ``fingerprint``),
-   ``payload_bytes``, ``payload_sha256`` and ``meta`` (the caller's JSON-serialisable mapping);
-3. the payload: the state, pickled (protocol 5).
-
-``save_checkpoint`` writes a temporary file in the target's directory, fsyncs it and renames
-it over the target (``os.replace``), so a reader sees the old file or the new one, never half
-of one. ``load_checkpoint`` checks magic, version, algorithm, fingerprint, length and checksum
-*before* unpickling, and unpickles with a restricted ``Unpickler`` (the Python documentation's
-"Restricting Globals" recipe). The file may name only the classes the caller passes (exactly
-those its state holds: the method declares them at registration, ``eant2.protocol.Entry``; the
-task's come from ``classes_in(task)``), numpy's reconstruction helpers (arrays, scalars, dtypes,
-Generators) and the builtin value types. Any other global is refused before it is resolved, so
-a crafted file can run no function and construct no class of its choosing (no ``os.system``,
-no ``eval``, no ``RayExecutor`` connecting to a cluster, no ``neat.Config`` reading a file).
-What remains: an allowed class can be constructed with arguments from the file; the classes of
-a state build values from values. Every problem is a ``CheckpointError`` (a ``ValueError``)
-whose one-line message names the file and the problem.
+checkpoint. ``save_checkpoint`` replaces the file atomically; ``load_checkpoint`` verifies the
+header and checksum before unpickling, and unpickles with a restricted ``Unpickler`` that
+admits only the classes the method declared, so a crafted file can run no function of its
+choosing. Every problem is a one-line ``CheckpointError`` (a ``ValueError``). The file format
+and what the unpickler admits: docs/design.md, "Checkpoints, interruption and corrupt input".
 """
 
 from __future__ import annotations
@@ -190,7 +174,8 @@ def _key(cls: type) -> tuple[str, str]:
 
 
 class _RestrictedUnpickler(pickle.Unpickler):
-    """Resolves only ``classes`` and the numpy and builtin globals (see the module docstring)."""
+    """Resolves only ``classes`` and the numpy and builtin globals (docs/design.md,
+    "Checkpoints, interruption and corrupt input")."""
 
     def __init__(self, file: io.BytesIO, classes: Collection[type]) -> None:
         super().__init__(file)
