@@ -1,26 +1,13 @@
 """Calibration of the benchmark's world and sampling ranges to the four published anchors.
 
-``python -m eant2.tasks.calibrate`` searches the ``Ranges`` knobs (``KNOBS``: depth ranges, the
-start/teach depth ratio bound, marker rectangle, lateral margins; seed, sensor, focal length and
-contact distance stay fixed, and so does the physics: pinhole camera, object parallel to the
-sensor, translation only, so the 10 inputs span 4 dimensions) with CMA-ES (``eant2.cmaes``) on
-``loss``: the squared deviations of the training set's figures from the anchors, each in units
-of its tolerance (docs/design.md, "The visual-servoing benchmark"):
-
-- no movement F = -0.85 (tolerance 0.01)                          DAGM 2007, Sec. 3
-- undamped Image Jacobian with exact depth F = -0.61 (0.02)       DAGM 2007, Sec. 4
-- input covariance eigenvalue ratios 0.418, 0.076, 0.024 (20 %)   DAGM 2007, Sec. 3 (1.70, 0.71,
-  0.13, 0.04)
-- best linear controller F = -0.338 (0.02)                        CIMI08 Fig. 9, generation 0
-
-plus penalties that must be zero: the damped (0.5) Jacobian better than the undamped one, and
-every figure on the test set within 0.02 of training. The linear figure inside the loss is the
-quasi-Newton optimum (``linear.quasi_newton``, deterministic); the summary's figure polishes it
-with CMA-ES restarts. The learners' published results (EANT2 generations 5 and 15, NEAT) are
-never looked at: they are what the benchmark must predict.
-
-``--write`` freezes the best point as ``visual_servoing_<name>.npz`` plus a JSON record of its
-ranges, loss and figures (``CALIBRATION_FILE``), which the tests hold the shipped data set to.
+``python -m eant2.tasks.calibrate`` searches the ``Ranges`` knobs (``KNOBS``) with CMA-ES
+(``eant2.cmaes``) on ``loss``: the squared deviations of the training set's figures from no
+movement, the undamped Image Jacobian, the input covariance spectrum and the best linear
+controller, each in units of its tolerance, plus penalties that must be zero. The physics stays
+fixed, and the learners' published results are never looked at: they are what the benchmark
+must predict. ``--write`` freezes the best point as a data file plus a JSON record
+(``CALIBRATION_FILE``) that the tests hold the shipped data set to. The anchors, knobs and
+result: ``eant2/tasks/data/CONVENTIONS.md``.
 """
 
 from __future__ import annotations
@@ -161,7 +148,8 @@ def figures(task: VisualServoing) -> dict[str, float]:
 
 
 def loss_of(values: dict[str, float]) -> float:
-    """Sum of squared anchor deviations in tolerance units, plus the penalties (module doc)."""
+    """Sum of squared anchor deviations in tolerance units, plus the penalties
+    (``eant2/tasks/data/CONVENTIONS.md``)."""
     total = sum(((values[name] - target) / tol) ** 2 for name, target, tol in ANCHORS)
     total += 100.0 * max(0.0, values["jacobian"] - values["jacobian_damped"]) ** 2
     for name in ("no_move", "jacobian", "jacobian_damped", "linear"):
