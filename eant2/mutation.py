@@ -1,25 +1,11 @@
 """Structural mutation of linear genomes: EANT2's structural exploration operators.
 
-Siebel, Krause & Sommer (DAGM 2007), Sec. 2.2, "Structural Exploration": add a random
-subnetwork, add or remove a random connection, add a random bias (recurrent jumpers exist in
-the encoding but are off for the visual-servoing benchmark); docs/design.md, "Mutation".
-Every operator is a pure function ``(genome, rng, params) -> Genome``: the parent is
-never changed and the child is valid (``Genome`` validates on construction).
-
-Weights of new genes. The paper starts new genes at weight 0 so a child begins as its parent's
-function (CIMI08: "so that the network's performance is not disturbed"); that is the default,
-for a new subnetwork's input genes as for every other new gene. For a new *subnetwork* (neuron
-gene ``w`` with input genes ``v``) all-zero is a saddle of ``w * tanh(v . x)``: both
-``d/dw = tanh(0) = 0`` and ``d/dv = w * x = 0``, so CMA-ES sees only a second-order effect of
-its step size. ``subnetwork_input_sd > 0`` is our named deviation from that: the new neuron
-gene still starts at 0 (the child computes exactly the parent's function, since
-``0 * phi(.) == 0``) but its input genes are drawn from ``N(0, subnetwork_input_sd**2 / k)`` for
-``k`` inputs, so the new neuron already computes a varied feature whose weight ``w`` CMA-ES
-moves at first order (the pipeline's ``run=eant2_sd1_deviation`` variant).
-
-Neuron ids: a new hidden neuron gets a fresh id drawn from ``rng`` (``new_neuron_id``), so the
-hidden-neuron set tracks ancestry; see ``eant2.genome`` for why this gives the paper's
-"similar".
+The paper's operators (Sec. 2.2, "Structural Exploration"): add a random subnetwork, add or
+remove a random connection, add a random bias. Every operator is a pure function
+``(genome, rng, params) -> Genome``: the parent is never changed and the child is valid. New
+genes start at weight 0, so a child begins as its parent's function, and a new hidden neuron
+gets a fresh random id, so the hidden-neuron set tracks ancestry. The one named deviation
+(``subnetwork_input_sd``) and why: docs/design.md, "Mutation".
 """
 
 from __future__ import annotations
@@ -212,7 +198,8 @@ def add_subnetwork(
     """A new hidden neuron on a random subset of the inputs, as a new child of a random neuron.
 
     Each input joins with probability ``subnetwork_input_fraction`` (one at random if none
-    did). Its gene weight is 0, its input weights ~ N(0, sd**2 / k) (module docstring).
+    did). Its gene weight is 0, its input weights ~ N(0, sd**2 / k) (docs/design.md,
+    "Mutation").
     """
     targets = _subnetwork_targets(genome)
     parent = targets[int(rng.integers(len(targets)))]
