@@ -1,24 +1,12 @@
 """Gymnasium environments as episodic tasks: ``GymTask("CartPole-v1")`` for EANT2 and friends.
 
-Any environment with a ``Box`` observation space and a ``Box`` or ``Discrete`` action space
-(Gymnasium's ``reset(seed=)`` / ``step(action)`` convention, docs/gymnasium.md). The network
-sees the flattened observation, each coordinate with finite bounds scaled to [-1, 1] (the rest
-as they come); its outputs become actions: for a ``Box``, one output per action coordinate,
-clipped to the bounds (NaN = 0 first); for ``Discrete(n)``, ``n`` outputs and the action is
-their argmax. The recurrent state is carried from step to step by the ``Policy`` (``start`` /
-``step``), as in the pole tasks.
-
-Scoring: a candidate's fitness is its mean return over ``episodes`` episodes, each ending at
-termination, truncation (the environment's time limit) or ``max_steps``. Every candidate plays
-the same episodes: one vector environment of ``episodes`` sub-environments per candidate, each
-reset with the one seed drawn from ``SeedSequence(seed)``, so a fitness depends on the weights
-alone and a replay reproduces it (no global RNG). The vector environment is Gymnasium's own
-(``gymnasium.make_vec``): its numpy ``vector_entry_point`` where the environment has one
-(CartPole), else ``sync`` (docs/gymnasium.md says what was measured). ``target``: the mean
-return that counts as solved, ending a run (None: no success test).
-
-Environments are built when first needed in a process and kept by the task (not pickled): a
-task is plain data that travels to executor workers and into checkpoints.
+Any environment with a ``Box`` observation space and a ``Box`` or ``Discrete`` action space,
+adapted to rather than replacing Gymnasium's ``reset(seed=)`` / ``step(action)`` convention.
+Every candidate plays the same seeded episodes, so a fitness depends on the weights alone and a
+replay reproduces it. Environments are built when first needed in a process and kept by the
+task, not pickled: a task is plain data that travels to executor workers and into checkpoints.
+How observations and actions are mapped, scoring and vectorisation: docs/gymnasium.md, "How an
+environment becomes a task".
 """
 
 from __future__ import annotations
@@ -161,7 +149,8 @@ class EnvEpisodes:
 
 @dataclasses.dataclass(frozen=True)
 class GymTask:
-    """A Gymnasium environment as an ``eant2.episodic.EpisodicTask`` (module docstring).
+    """A Gymnasium environment as an ``eant2.episodic.EpisodicTask`` (docs/gymnasium.md,
+    "How an environment becomes a task").
 
     ``env_id``: a registered id (``gymnasium.make``); ``episodes``: per candidate, per
     rollout; ``seed``: of the episodes' resets (the pipeline passes the run's seed);
@@ -201,7 +190,7 @@ class GymTask:
     # -- what the environment is ----------------------------------------------------------------
 
     def _make(self, n: int) -> Episodes:
-        """``n`` episodes' environments, kept for reuse in this process (module docstring)."""
+        """``n`` episodes' environments, kept for reuse in this process (not pickled)."""
         pool: dict[int, list[Episodes]] = self.__dict__.setdefault("_pool", {})
         free = pool.setdefault(n, [])
         if free:
