@@ -1,23 +1,11 @@
 """The look-and-move loop as an episodic training task: the servo itself is the fitness.
 
 The paper scores one move per task, so a controller trained on it learns one good step, not a
-servo. ``ServoLoop`` scores candidates on the closed loop of ``eant2.tasks.closedloop`` instead:
-K look-and-move steps from every training start pose, each moving by ``damping`` times the
-network's output, with the benchmark's physics, stop rules (a marker outside the sensor,
-contact, a move that is not finite) and, if given, image noise added to what the network sees.
-It is an ``eant2.episodic.EpisodicTask``, batched over candidates x tasks x steps: a
-``Network`` (or any ``Policy``) steps every candidate on its own observations, carrying its
-recurrent state from step to step, so a recurrent connection can tell from how the image moved
-what one image cannot (the depth). The physics of a step is compiled
-(``eant2.tasks.servo_kernel``); step 1 shares the one-step fitness's per-task arithmetic and
-inputs, so with K = 1 and damping 1 the rollout fitness is the one-step fitness, bit for bit.
-
-The episode's fitness (``score``): ``final``, Eq. (1) after step K (default): the figure a
-servo is judged by, and it counts a task that failed at any step with the term of its failing
-step (``closedloop``), so failing early is never better than converging late; ``mean``, the mean
-of Eq. (1) over steps 1..K, which also rewards getting there fast (one good first step alone
-scores well on it, which is why it is not the default). No task has a success test
-(``solved`` is always False).
+servo. ``ServoLoop`` scores candidates on the closed loop of ``eant2.tasks.closedloop``
+instead, with the benchmark's physics and stop rules, as an ``eant2.episodic.EpisodicTask``
+batched over candidates x tasks x steps; a recurrent connection can then tell from how the
+image moved what one image cannot (the depth). With K = 1 and damping 1 the rollout fitness is
+the one-step fitness, bit for bit. How it steps and what ``score`` chooses: ``ServoLoop``.
 """
 
 from __future__ import annotations
@@ -57,7 +45,23 @@ class LoopFigures:
 
 @dataclasses.dataclass(frozen=True)
 class ServoLoop:
-    """K look-and-move steps as an episodic task (module docstring).
+    """K look-and-move steps as an episodic task.
+
+    K look-and-move steps from every training start pose, each moving by ``damping`` times the
+    network's output, with the benchmark's physics, stop rules (a marker outside the sensor,
+    contact, a move that is not finite) and, if given, image noise added to what the network
+    sees. A ``Network`` (or any ``Policy``) steps every candidate on its own observations,
+    carrying its recurrent state from step to step. The physics of a step is compiled
+    (``eant2.tasks.servo_kernel``); step 1 shares the one-step fitness's per-task arithmetic
+    and inputs, so with K = 1 and damping 1 the rollout fitness is the one-step fitness, bit
+    for bit.
+
+    ``score``: ``final``, Eq. (1) after step K (the default), the figure a servo is judged by;
+    it counts a task that failed at any step with the term of its failing step
+    (``closedloop``), so failing early is never better than converging late. ``mean``: the mean
+    of Eq. (1) over steps 1..K, which also rewards getting there fast (one good first step
+    alone scores well on it, which is why it is not the default). No task has a success test
+    (``solved`` is always False).
 
     ``noise``: image noise ``(>= K, N, 8)`` in mm added to the training set's observed
     features at step k (row k - 1), as ``eant2.tasks.testsets`` adds it to its test set.
@@ -118,7 +122,7 @@ class ServoLoop:
         return Rollout(self.episode_fitness(figures.fitness), np.zeros(len(W), dtype=np.bool_))
 
     def episode_fitness(self, fitness: FloatArray) -> FloatArray:
-        """``score`` of per-step F ``(..., K)`` -> ``(...)`` (module docstring)."""
+        """``score`` of per-step F ``(..., K)`` -> ``(...)`` (``ServoLoop``)."""
         return fitness[..., -1] if self.score == "final" else np.mean(fitness, axis=-1)
 
     def replay(self, network: Policy | Network, weights: FloatArray) -> dict[str, float]:
