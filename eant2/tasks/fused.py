@@ -1,23 +1,12 @@
 """The task fitness as fused loops (numba), bit for bit the numpy fast path's values.
 
 The numpy fast path (``VisualServoing._outcome``) makes about thirty passes over ``(lam, N)``
-arrays per call. ``fitness_rows`` makes two per candidate and reduces its row at once:
-``_quiet``, a branch-free loop that LLVM vectorises, scores the tasks where no badness term is
-active (the usual case near a good controller) and flags the others; ``_task`` then scores each
-flagged task with every branch. Both compute what the numpy path computes, operation for
-operation and in the same order (Eq. (1) and the badness terms of
-``VisualServoing.evaluate``), so the values are equal bit for bit, not only to rounding:
-
-- every numpy branch over the whole batch (``workspace``'s "all moves inside", contact only if
-  some ``dz`` exceeds ``min_travel``, visibility only at the tasks whose bound lies outside the
-  sensor) is taken per task here; where numpy's branch adds an exact 0 (reach 0, a contact
-  factor of exactly 1, a marker inside the sensor) the kernel skips it, which changes no bit;
-- the mean over tasks repeats numpy's pairwise summation (``pairwise_sum``), which
-  ``np.add.reduce`` uses along a contiguous last axis, then divides by N as ``np.mean`` does;
-- ``fastmath=False``: LLVM neither reorders sums nor contracts ``a * b + c`` into an FMA.
-
-Switch and glue: ``eant2.tasks.kernel``. Compiled once per machine, one signature, on import
-(``cache=True``: numba's cache in ``__pycache__`` beside this file, or ``NUMBA_CACHE_DIR``).
+arrays per call; ``fitness_rows`` makes two per candidate and reduces its row at once. It
+computes what the numpy path computes, operation for operation and in the same order, so the
+values are equal bit for bit, not only to rounding, and the numpy path stays its oracle (how:
+``fitness_rows``). Switch and glue: ``eant2.tasks.kernel``. Compiled once per machine, one
+signature, on import (``cache=True``: numba's cache in ``__pycache__`` beside this file, or
+``NUMBA_CACHE_DIR``).
 """
 
 from __future__ import annotations
@@ -315,7 +304,23 @@ def fitness_rows(
     out: FloatArray,
 ) -> None:
     """Eq. (1) of B candidates into ``out (B,)`` (``components``: see ``_SIGNATURE``); per
-    candidate ``_quiet`` over all tasks, ``_task`` at the loud ones, then the pairwise mean."""
+    candidate ``_quiet`` over all tasks, ``_task`` at the loud ones, then the pairwise mean.
+
+    ``_quiet``, a branch-free loop that LLVM vectorises, scores the tasks where no badness term
+    is active (the usual case near a good controller) and flags the others; ``_task`` then
+    scores each flagged task with every branch. Both compute what the numpy path computes
+    (Eq. (1) and the badness terms of ``VisualServoing.evaluate``) bit for bit:
+
+    - every numpy branch over the whole batch (``workspace``'s "all moves inside", contact only
+      if some ``dz`` exceeds ``min_travel``, visibility only at the tasks whose bound lies
+      outside the sensor) is taken per task here; where numpy's branch adds an exact 0 (reach
+      0, a contact factor of exactly 1, a marker inside the sensor) the kernel skips it, which
+      changes no bit;
+    - the mean over tasks repeats numpy's pairwise summation (``pairwise_sum``), which
+      ``np.add.reduce`` uses along a contiguous last axis, then divides by N as ``np.mean``
+      does;
+    - ``fastmath=False``: LLVM neither reorders sums nor contracts ``a * b + c`` into an FMA.
+    """
     n = components.shape[2]
     total = np.empty(n)
     loud = np.empty(n, dtype=np.uint8)
