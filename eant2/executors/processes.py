@@ -2,22 +2,9 @@
 
 docs/design.md, "Executors": the CMA-ES runs of a generation vary in length, so jobs are
 queued and each worker takes the next one when it is free (dynamic load balancing). pebble
-(https://pebble.readthedocs.io) tracks which worker runs which job, so the faults stay with
-their job:
-
-- a worker that dies fails only its own job (``pebble.ProcessExpired``); pebble starts a new
-  worker in its place and the jobs beside it run on undisturbed;
-- with ``job_timeout`` (seconds), a job still running after that long is taken for hung: pebble
-  stops its worker alone (SIGTERM, then SIGKILL) and replaces it.
-
-Either costs the job one attempt and it is queued again; a job that exceeds ``max_retries`` fails
-the run with ``WorkerFaultError`` naming it. An exception raised *by* a job is a bug, not a
-fault: it fails at once (``JobError``). A worker that dies while the pool is idle breaks the pool
-(pebble cannot tell whose fault it was): the pool is rebuilt and no job pays.
-
-Workers are started with the ``forkserver`` method (no thread state of the parent is forked).
-The job function and its context are shipped once per worker through the pool's initializer,
-which also limits BLAS to one thread (threadpoolctl) and leaves Ctrl-C to the parent.
+(https://pebble.readthedocs.io) tracks which worker runs which job, so a worker that dies or
+hangs costs only its own job one attempt, while an exception raised by a job fails the run at
+once. How each fault is handled and how workers start: ``ProcessExecutor``.
 """
 
 from __future__ import annotations
@@ -83,7 +70,24 @@ def process_context(method: str) -> multiprocessing.context.BaseContext:
 
 
 class ProcessExecutor(Generic[C, J, R]):
-    """A local process pool with bounded retries of jobs whose worker died (module docstring)."""
+    """A local process pool with bounded retries of jobs whose worker died.
+
+    - A worker that dies fails only its own job (``pebble.ProcessExpired``); pebble starts a
+      new worker in its place and the jobs beside it run on undisturbed.
+    - With ``job_timeout`` (seconds), a job still running after that long is taken for hung:
+      pebble stops its worker alone (SIGTERM, then SIGKILL) and replaces it.
+
+    Either costs the job one attempt and it is queued again; a job that exceeds
+    ``max_retries`` fails the run with ``WorkerFaultError`` naming it. An exception raised *by*
+    a job is a bug, not a fault: it fails at once (``JobError``). A worker that dies while the
+    pool is idle breaks the pool (pebble cannot tell whose fault it was): the pool is rebuilt
+    and no job pays.
+
+    Workers are started with the ``forkserver`` method (no thread state of the parent is
+    forked). The job function and its context are shipped once per worker through the pool's
+    initializer, which also limits BLAS to one thread (threadpoolctl) and leaves Ctrl-C to the
+    parent.
+    """
 
     def __init__(
         self,
@@ -138,7 +142,7 @@ class ProcessExecutor(Generic[C, J, R]):
             self._pool = None
 
     def map(self, jobs: Sequence[J]) -> list[R]:
-        """Run ``jobs``; results in job order (module docstring for faults)."""
+        """Run ``jobs``; results in job order (the class docstring for faults)."""
         results: dict[int, R] = {}
         attempts = [0] * len(jobs)
         hung: set[int] = set()  # jobs whose attempts so far ended by timeout
