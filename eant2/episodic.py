@@ -2,22 +2,10 @@
 
 The one-step ``eant2.protocol.Task`` scores one batch of inputs once, from the zero recurrent
 state. An ``EpisodicTask`` runs episodes instead, for a whole batch of candidate weight vectors
-of one compiled structure at once (candidates x episodes x steps): at every step the
-simulation's observations go in, ``Network.step`` carries the recurrent state, and its outputs
-go back to the simulation as actions. It returns a fitness per candidate (higher is better,
-always finite) and, when the task has a success test, which candidates passed it: an algorithm
-ends its run at the first success and reports the evaluation count at which it happened.
-
-The network side is a ``Policy``: ``eant2.network.Network`` (``start``, ``step``) is one, and
-so is any other evaluator with the same two methods (e.g. an adapter of neat-python's
-recurrent networks, which the NEAT baseline has); a task may score a ``Network`` faster its own
-way.
-
-An ``Environment`` is the simulation side, batched like Gymnasium's vector environments but with
-a candidate axis: ``reset`` gives the start states ``(lam, E, n_state)``, ``observe`` the
-network's inputs, ``advance`` applies the actions in place and says which episodes are still
-running. ``run_episodes`` is the loop shared by every task: it drops candidates whose episodes
-have all ended, so a long test costs what its survivors cost.
+of one compiled structure at once (candidates x episodes x steps), and says which candidates
+passed its success test, so an algorithm can end its run at the first success. ``Policy`` is
+the network side, ``Environment`` the simulation side, and ``run_episodes`` the loop shared by
+every shipped task: docs/episodic.md, "What an episodic task is".
 """
 
 from __future__ import annotations
@@ -72,7 +60,7 @@ class Rollout:
 
 @runtime_checkable
 class EpisodicTask(Protocol):
-    """A task scored over episodes (module docstring).
+    """A task scored over episodes (docs/episodic.md, "What an episodic task is").
 
     ``rollout(network, W (lam, n_weights))`` scores candidates for the search; ``replay(network,
     weights (n_weights,))`` reports on one network (what ``python -m eant2.evaluate`` prints),
@@ -91,7 +79,8 @@ class EpisodicTask(Protocol):
 
 
 class Environment(Protocol):
-    """A batched simulation: ``lam`` candidates x ``E`` episodes (module docstring).
+    """A batched simulation: ``lam`` candidates x ``E`` episodes, like Gymnasium's vector
+    environments but with a candidate axis (docs/episodic.md, "What an episodic task is").
 
     ``advance(state, actions (lam, E, n_outputs), alive (lam, E))`` moves the running episodes
     one control step in place and returns which are still running (an ended episode stays
