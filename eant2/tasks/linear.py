@@ -1,22 +1,11 @@
 """The best linear controller of the visual-servoing benchmark: the fourth calibration anchor.
 
-EANT2's generation 0 is the minimal network, 3 identity output neurons each on all 10 inputs with
-no bias, its 30 weights optimised by CMA-ES. CIMI08 (Fig. 9; ``paper/later-results.md``) ran that
-optimisation to convergence ("until the fitness does not improve any longer") and reports
-F = -0.338 on the authors' simulator. Such a network computes ``move = W x`` with ``W`` (3, 10),
-so its converged fitness is the benchmark's best *linear* controller, which we compute here:
-
-1. least squares: the ``W`` whose moves are closest to the exact moves (a start, not the answer:
-   Eq. (1) weighs image errors, not move errors);
-2. quasi-Newton (scipy's L-BFGS-B) on the mean squared term of Eq. (1), with a batched
-   central-difference gradient: fast, used inside the calibration's loss (``calibrate.py``);
-3. CMA-ES (pycma through ``eant2.cmaes``) with IPOP restarts, started at the quasi-Newton point,
-   run until pycma's own convergence criteria stop it: the figure the summary reports. Its
-   agreement with step 2 is the check that the optimum is found (they agree to ~1e-10 on v2).
-
-Eq. (1) is a smooth function of ``W`` away from the rare kinks of the badness (its visibility
-terms are squared overshoots, C1), so both local methods find the same optimum; the restarts
-guard against a second basin.
+EANT2's generation 0 is the minimal network, 3 identity output neurons each on all 10 inputs
+with no bias, whose 30 weights CMA-ES optimises; CIMI08 (Fig. 9; ``paper/later-results.md``)
+ran that to convergence and reports F = -0.338 on the authors' simulator. Such a network
+computes ``move = W x``, so its converged fitness is the benchmark's best *linear* controller,
+which ``converged`` computes (least squares, then quasi-Newton, then CMA-ES with restarts;
+the stages and why they agree: its docstring).
 """
 
 from __future__ import annotations
@@ -106,7 +95,21 @@ def quasi_newton(
 
 def converged(task: VisualServoing, rng: np.random.Generator, restarts: int = 2) -> LinearFit:
     """The best linear controller: least squares, L-BFGS-B, then CMA-ES with IPOP restarts run
-    to pycma's convergence criteria; the best point any stage found."""
+    to pycma's convergence criteria; the best point any stage found.
+
+    1. Least squares: the ``W`` whose moves are closest to the exact moves (a start, not the
+       answer: Eq. (1) weighs image errors, not move errors).
+    2. Quasi-Newton (scipy's L-BFGS-B) on the mean squared term of Eq. (1), with a batched
+       central-difference gradient: fast, used inside the calibration's loss
+       (``eant2.tasks.calibrate``).
+    3. CMA-ES (pycma through ``eant2.cmaes``) with IPOP restarts, started at the quasi-Newton
+       point and run until pycma's own convergence criteria stop it: the figure the summary
+       reports. Its agreement with step 2 is the check that the optimum is found.
+
+    Eq. (1) is a smooth function of ``W`` away from the rare kinks of the badness (its
+    visibility terms are squared overshoots, C1), so both local methods find the same optimum;
+    the restarts guard against a second basin.
+    """
     start = quasi_newton(task)
     sigma0 = 0.01 * float(np.abs(start.weights).max())
     result = minimise_with_restarts(
