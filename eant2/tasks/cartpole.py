@@ -2,18 +2,8 @@
 
 The equations of motion are Wieland's (1991) in the form Stanley & Miikkulainen (2002,
 Evolutionary Computation 10(2), Sec. 4.3) and Gomez, Schmidhuber & Miikkulainen (2008, JMLR 9)
-use, with ``GRAVITY`` written negative so that upright is unstable. Pole i (mass m_i, half-length
-l_i, angle th_i from upright, hinge friction mu_p):
-
-    x''   = (F - mu_c sgn(x') + sum_i Ft_i) / (M + sum_i mt_i)
-    Ft_i  = m_i l_i th_i'^2 sin th_i + 3/4 m_i cos th_i (mu_p th_i' / (m_i l_i) + g sin th_i)
-    mt_i  = m_i (1 - 3/4 cos^2 th_i)
-    th_i'' = -3 / (4 l_i) (x'' cos th_i + g sin th_i + mu_p th_i' / (m_i l_i))
-
-Each pole is a uniform rod on a massless hinge, so without friction and force these are
-exact Lagrangian dynamics and conserve ``energy``. Integration: classic 4th-order Runge-Kutta at
+use (written out at ``_derivatives``), integrated by classic 4th-order Runge-Kutta at
 ``TIME_STEP``, ``SUBSTEPS`` steps per control step (the network sets the force every 0.02 s).
-
 A state row is ``[x, x', th_1, th_1', (th_2, th_2')]``; ``advance`` moves every running row
 (``alive``) one control step in place and ends the rows that fail. One compiled signature per
 array layout, no threads (candidates are parallel at the executor's level), ``cache=True``.
@@ -49,8 +39,20 @@ ANGLE_LIMIT = 36.0 * math.pi / 180.0  # rad (0.628329): failure when a pole pass
 def _derivatives(
     s: FloatArray, force: float, poles: FloatArray, friction: FloatArray, out: FloatArray
 ) -> None:
-    """``out = d s / dt`` for state ``s`` (the module docstring's equations); ``poles (2, n)``:
-    masses and half-lengths; ``friction``: cart, hinge."""
+    """``out = d s / dt`` for state ``s``; ``poles (2, n)``: masses and half-lengths;
+    ``friction``: cart, hinge.
+
+    Pole i (mass m_i, half-length l_i, angle th_i from upright, hinge friction mu_p), with
+    ``GRAVITY`` written negative so that upright is unstable::
+
+        x''   = (F - mu_c sgn(x') + sum_i Ft_i) / (M + sum_i mt_i)
+        Ft_i  = m_i l_i th_i'^2 sin th_i + 3/4 m_i cos th_i (mu_p th_i' / (m_i l_i) + g sin th_i)
+        mt_i  = m_i (1 - 3/4 cos^2 th_i)
+        th_i'' = -3 / (4 l_i) (x'' cos th_i + g sin th_i + mu_p th_i' / (m_i l_i))
+
+    Each pole is a uniform rod on a massless hinge, so without friction and force these are
+    exact Lagrangian dynamics and conserve ``energy``.
+    """
     masses, lengths, mu_c, mu_p = poles[0], poles[1], friction[0], friction[1]
     n = masses.shape[0]
     x_dot = s[1]
