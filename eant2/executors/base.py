@@ -1,22 +1,12 @@
 """What an executor is: the interface, how a job fails, and the serial reference executor.
 
-docs/design.md, "Executors": the CMA-ES runs of one generation are independent jobs handed to an
-executor. ``fn(context, job) -> result`` is the job function; the *context* (the task, i.e. the
-training data) is given once, when the executor is built, and reused across generations. Every
-job carries its own seed, so its result depends only on the job: an executor decides only where
-a job runs, and ``SerialExecutor`` is the reference every other executor must equal, result for
-result. All executors run jobs with one BLAS thread (faster for pycma's small matrices, and the
-same floating-point results everywhere).
-
-Two ways a job can fail, kept apart because they call for opposite responses:
-
-- ``JobError``: the job raised an exception. That is a bug in the job (or its input), so it
-  fails the run at once; retrying would raise it again.
-- ``WorkerFaultError``: the process running the job died (or, with a timeout, hung) more often
-  than the executor's ``max_retries`` allow. A single death is a fault of the machine, not of
-  the job, and costs the job one attempt.
-
-Both messages are one line naming the job (``describe(job)``).
+docs/design.md, "Executors": the CMA-ES runs of one generation are independent jobs
+``fn(context, job) -> result``; the *context* (the task, i.e. the training data) is given once,
+when the executor is built, and reused across generations. Every job carries its own seed, so
+an executor decides only where a job runs, and ``SerialExecutor`` is the reference every other
+executor must equal, result for result. All executors run jobs with one BLAS thread (faster for
+pycma's small matrices, and the same floating-point results everywhere). The two failures are
+kept apart because they call for opposite responses: ``JobError`` and ``WorkerFaultError``.
 """
 
 from __future__ import annotations
@@ -36,11 +26,14 @@ JobFunction = Callable[[C, J], R]
 
 
 class JobError(RuntimeError):
-    """A job raised an exception (the message names the job)."""
+    """A job raised an exception: a bug in the job (or its input), so it fails the run at once;
+    retrying would raise it again. The message is one line naming the job (``describe(job)``)."""
 
 
 class WorkerFaultError(RuntimeError):
-    """A job's worker died more often than allowed (the message names the job)."""
+    """A job's worker died (or, with a timeout, hung) more often than the executor's
+    ``max_retries`` allow. A single death is a fault of the machine, not of the job, and costs
+    the job one attempt. The message is one line naming the job (``describe(job)``)."""
 
 
 class Executor(Protocol[J_contra, R]):
