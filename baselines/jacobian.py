@@ -1,22 +1,12 @@
 """The analytic reference controllers of the paper: the Image Jacobian and no movement.
 
-Paper Sec. 4: "Calculating the robot movement using the (undamped) product of the Image Jacobian's
-pseudoinverse with the negative image error, a standard method [15] yields a fitness of -0.61",
-and a network that avoids all movement scores -0.85. Both are one-generation methods behind the
-common ``Algorithm`` protocol (docs/design.md, "The Algorithm protocol and the registry"):
-``step`` evaluates
-them once (a repeated step returns the same metrics and does not count evaluations again).
-
-The Image Jacobian is the pseudo-inverse of the 8x3 translation-only interaction matrix at the
-current image features, built with the exact current depth (``eant2.tasks.geometry``), times
-the image error ``y* - y``; ``damping`` scales the move (1.0 = undamped, as in the paper). The
-depth and the current features are not among the 10 controller inputs, so this controller has
-privileged access to the task: ``best(state)`` returns a ``JacobianController`` bound to the
-training and the test tasks of the benchmark. It recognises which of the two input arrays it is
-given (by value) and applies that set's per-task gains to the image error in the inputs; other
-inputs raise ValueError. ``depth`` replaces the exact depth by one fixed guess (``fixed``) or by
-each task's teach-pose depth (``teach``). On the servo loop (``eant2.tasks.servo_loop``) the
-method is scored on the loop, with the loop's steps, damping and episode fitness.
+Paper Sec. 4: "Calculating the robot movement using the (undamped) product of the Image
+Jacobian's pseudoinverse with the negative image error, a standard method [15] yields a fitness
+of -0.61", and a network that avoids all movement scores -0.85. Both are one-generation methods
+behind the common ``Algorithm`` protocol (docs/design.md, "The Algorithm protocol and the
+registry"): ``step`` evaluates them once (a repeated step returns the same metrics and does not
+count evaluations again). The Jacobian uses the depth and the current features, which are not
+among the controller inputs; how it is computed and bound to the tasks: ``JacobianController``.
 """
 
 from __future__ import annotations
@@ -68,7 +58,19 @@ class NoMoveParams:
 
 @dataclasses.dataclass(frozen=True)
 class JacobianController:
-    """Image-Jacobian moves for the benchmark's training or test tasks (module docstring).
+    """Image-Jacobian moves for the benchmark's training or test tasks.
+
+    The Image Jacobian is the pseudo-inverse of the 8x3 translation-only interaction matrix at
+    the current image features, built with the exact current depth (``eant2.tasks.geometry``),
+    times the image error ``y* - y``; ``damping`` scales the move (1.0 = undamped, as in the
+    paper). The depth and the current features are not among the 10 controller inputs, so this
+    controller has privileged access to the task: ``ImageJacobian.best(state)`` returns one
+    bound to the training and the test tasks of the benchmark. It recognises which of the two
+    input arrays it is given (by value) and applies that set's per-task gains to the image
+    error in the inputs; other inputs raise ValueError. ``depth`` replaces the exact depth by
+    one fixed guess (``fixed``) or by each task's teach-pose depth (``teach``). On the servo
+    loop (``eant2.tasks.servo_loop``) the method is scored on the loop, with the loop's steps,
+    damping and episode fitness.
 
     inputs, test_inputs: (N, 10) the arrays it accepts; gain, test_gain: (N, 3, 8).
     """
