@@ -1,21 +1,10 @@
 """Camera geometry of the visual-servoing benchmark: projection, controller inputs, Image Jacobian.
 
-Conventions of eant2/tasks/data/CONVENTIONS.md, "Geometry" (and the paper, Sec. 3):
-a pose is the 4x4 homogeneous transform ``[[R, t], [0, 1]]`` of the camera in the object frame; a
-point ``P`` of the object frame is seen at ``P_c = R^T (P - t)`` and projected by the pinhole camera
-to ``f * P_c[:2] / P_c[2]`` (mm on the sensor, origin at the principal point). A move ``d`` is a
-relative camera translation in the camera frame: ``t' = t + R d``, hence ``P_c' = P_c - d``.
-
-Image features are ordered ``(u1, v1, u2, v2, u3, v3, u4, v4)``; the 10 controller inputs are the
-image error ``y* - y`` followed by the image distances ``|p1 - p3|`` and ``|p2 - p4|`` of the
-diagonally opposite markers in the current image.
-
-The Image Jacobian (interaction matrix) of a point feature ``(u, v)`` at depth ``Z`` for a camera
-translation ``d`` follows from ``u = f X / Z`` with ``X' = X - dx``, ``Z' = Z - dz``::
-
-    du/dd = [-f/Z, 0, u/Z],   dv/dd = [0, -f/Z, v/Z]
-
-(Espiau, Chaumette & Rives 1992, translational part, in sensor millimetres).
+A pose is the 4x4 homogeneous transform ``[[R, t], [0, 1]]`` of the camera in the object frame,
+projected by a pinhole camera; a move ``d`` is a relative camera translation in the camera
+frame. The conventions (projection, feature order, the 10 inputs) are those of
+``eant2/tasks/data/CONVENTIONS.md``, "Geometry" (and the paper, Sec. 3); the Image Jacobian's
+rows are derived at ``interaction_matrix``.
 """
 
 from __future__ import annotations
@@ -70,7 +59,10 @@ def exact_moves(start_poses: FloatArray, teach_poses: FloatArray) -> FloatArray:
 def interaction_matrix(features: FloatArray, depth: FloatArray, focal_length: float) -> FloatArray:
     """Translation-only interaction matrix ``L`` with ``dy ~= L d``; (N, 8), (N,) -> (N, 8, 3).
 
-    Rows ``2j, 2j+1`` are ``[-f/Z, 0, u_j/Z]`` and ``[0, -f/Z, v_j/Z]`` (module docstring).
+    Rows ``2j, 2j+1`` are ``[-f/Z, 0, u_j/Z]`` and ``[0, -f/Z, v_j/Z]``: the Image Jacobian of a
+    point feature ``(u, v)`` at depth ``Z`` for a camera translation ``d`` follows from
+    ``u = f X / Z`` with ``X' = X - dx``, ``Z' = Z - dz`` (Espiau, Chaumette & Rives 1992,
+    translational part, in sensor millimetres).
     """
     n = features.shape[0]
     uv = features.reshape(n, 4, 2)
