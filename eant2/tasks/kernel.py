@@ -1,21 +1,11 @@
 """Which evaluator ``VisualServoing.fitness`` uses, and the glue to the fused one.
 
 Two paths compute the task fitness, with equal values bit for bit (``eant2.tasks.fused``):
-
-- ``numpy``: ``VisualServoing.evaluate`` (the per-task outcome), then Eq. (1): the oracle,
-  always used by ``evaluate`` itself;
-- ``numba``: ``fused.fitness_rows``, one compiled loop over the tasks of each candidate, several
-  times faster (``python -m pipelines.bench --only kernel`` measures both side by side).
-
-``ACTIVE`` holds the name in use; it is read from the environment variable ``EANT2_TASK_KERNEL``
-(``numba`` or ``numpy``; unset: ``DEFAULT``) when this module is imported, so worker processes
-inherit it; tests and benchmarks may assign ``kernel.ACTIVE`` directly. numba itself is
-imported on the first fused call only, so a process that never evaluates never loads the
-compiled kernel (numba's cache on disk; the first call on a machine compiles it).
-
-``DEFAULT`` is ``numba`` because ``make bench`` (section ``kernel``) measures it faster by at
-least ``pipelines.bench.kernel.WIN`` at the population sizes EANT2 and NEAT use; the figures are
-in ``reports/bench.json``.
+``numpy``, ``VisualServoing.evaluate`` then Eq. (1), the oracle (always used by ``evaluate``
+itself), and ``numba``, ``fused.fitness_rows``, one compiled loop over the tasks of each
+candidate and several times faster. ``ACTIVE`` names the one in use, chosen by the environment
+variable ``EANT2_TASK_KERNEL`` so that worker processes inherit it; numba itself is imported on
+the first fused call only. Why numba is the default: ``DEFAULT``.
 """
 
 from __future__ import annotations
@@ -36,7 +26,15 @@ if TYPE_CHECKING:
 FloatArray = NDArray[np.float64]
 
 KERNELS = ("numba", "numpy")
+#: numba, because ``make bench`` (section ``kernel``; ``python -m pipelines.bench --only
+#: kernel`` measures both side by side) finds it faster by at least
+#: ``pipelines.bench.kernel.WIN`` at the population sizes EANT2 and NEAT use; the figures are
+#: in ``reports/bench.json``.
 DEFAULT = "numba"
+#: Read when this module is imported (``numba`` or ``numpy``; unset: ``DEFAULT``), so worker
+#: processes inherit the choice; tests and benchmarks may assign ``kernel.ACTIVE`` directly.
+#: numba is imported on the first fused call only, so a process that never evaluates never
+#: loads the compiled kernel (numba's cache on disk; the first call on a machine compiles it).
 ENV = "EANT2_TASK_KERNEL"
 CACHE = "_kernel"  # VisualServoing.__dict__ key of the packed per-task arguments (not pickled)
 
