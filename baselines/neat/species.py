@@ -1,21 +1,11 @@
 """Speciation without the genome distances that cannot change its outcome.
 
 The paper's NEAT runs one species: ``compatibility_threshold`` (1e9) is far above any distance
-two genomes can have. neat-python's ``DefaultSpeciesSet.speciate`` still computes, for every
-genome, its distance to the representative of every species (``DefaultGenome.distance``, a
-Python loop over both genomes' genes), about 2 x population distances a generation, all to
-learn what is certain: everyone joins the one species.
-
-``OneSpeciesSet`` is neat-python's documented extension point (``species_set_type`` of
-``neat.Config``) and changes nothing else. When one species is certain - at most one species
-exists, no reporter is listening (neat-python reports the mean and sd of the distances it
-computed) and ``distance_bound`` (the largest distance the genome config allows) is below the
-threshold - it does what ``DefaultSpeciesSet.speciate`` does with the distances it needs and no
-more: the new representative is still the genome closest to the old one (those distances are
-computed, ties to the lowest key, as ``min`` breaks them there), and every other genome joins
-in ascending key order. Species keys, representatives, members and their order, and
-``genome_to_species`` come out identical; otherwise it calls neat-python's own ``speciate``.
-Tested: a seeded run gives the identical history and state with either class.
+two genomes can have, yet neat-python's ``DefaultSpeciesSet.speciate`` still computes about
+2 x population genome distances a generation (a Python loop over both genomes' genes each), all
+to learn that everyone joins the one species. ``OneSpeciesSet``, through neat-python's
+documented extension point (``species_set_type``), skips them when the outcome is certain and
+gives identical species; when it skips and why the result is the same: ``OneSpeciesSet``.
 """
 
 from __future__ import annotations
@@ -47,7 +37,19 @@ def distance_bound(genome_config: Any) -> float:
 
 
 class OneSpeciesSet(DefaultSpeciesSet):
-    """``DefaultSpeciesSet`` that skips the distances of a certain single species."""
+    """``DefaultSpeciesSet`` that skips the distances of a certain single species.
+
+    It is ``neat.Config``'s ``species_set_type`` and changes nothing else. When one species is
+    certain (at most one species exists, no reporter is listening, since neat-python reports
+    the mean and sd of the distances it computed, and ``distance_bound``, the largest distance
+    the genome config allows, is below the threshold) it does what
+    ``DefaultSpeciesSet.speciate`` does with the distances it needs and no more: the new
+    representative is still the genome closest to the old one (those distances are computed,
+    ties to the lowest key, as ``min`` breaks them there), and every other genome joins in
+    ascending key order. Species keys, representatives, members and their order, and
+    ``genome_to_species`` come out identical; otherwise it calls neat-python's own
+    ``speciate``. Tested: a seeded run gives the identical history and state with either class.
+    """
 
     def speciate(self, config: Any, population: dict[int, Any], generation: int) -> None:
         threshold = self.species_set_config.compatibility_threshold
