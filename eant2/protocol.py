@@ -1,20 +1,12 @@
 """The one protocol every method implements, and the registry that names them.
 
-Every method (EANT2, NEAT, the Image Jacobian, no movement) is an ``Algorithm``:
-
-- ``init(task, rng) -> state``: explicit, picklable state; the state is also the checkpoint;
-- ``step(state) -> (state, metrics)``: one generation; ``metrics`` is a flat ``dict[str, float]``
-  using the names in ``METRIC_NAMES`` (more are allowed);
-- ``best(state) -> controller``: a callable mapping task inputs ``(N, n_inputs)`` to moves
-  ``(N, n_outputs)``.
-
-An algorithm is built from a frozen *params* dataclass (every field typed, with the paper's value
-as default, checked in ``__post_init__``). The registry maps a name to the algorithm's class,
-its params type (so the pipeline can derive config schemas from it) and the classes its state
-holds (the only classes a checkpoint of it may name, ``eant2.checkpoint``), and whether it
-takes execution settings (where its jobs run: never part of its params); it refuses duplicate
-names. Which methods exist is decided by whoever composes them (``pipelines.methods``): the
-library knows only its own.
+Every method (EANT2, NEAT, the Image Jacobian, no movement) is an ``Algorithm`` (``init``,
+``step``, ``best``) built from a frozen, checked *params* dataclass, so the pipeline, the
+tracking and the report treat all methods alike. The ``Registry`` maps a name to the method,
+its params type (from which the pipeline derives config schemas), the classes its state holds
+(the only ones its checkpoint may name) and whether it takes execution settings; it refuses
+duplicate names. Which methods exist is decided by whoever composes them
+(``pipelines.methods``): docs/design.md, "The Algorithm protocol and the registry".
 """
 
 from __future__ import annotations
@@ -72,7 +64,8 @@ S = TypeVar("S")
 
 
 class Algorithm(Protocol[S]):
-    """One method, one generation at a time (see the module docstring)."""
+    """One method, one generation at a time (docs/design.md, "The Algorithm protocol and the
+    registry")."""
 
     def init(self, task: Task, rng: np.random.Generator) -> S: ...
 

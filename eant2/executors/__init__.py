@@ -1,20 +1,12 @@
 """Executors for the independent CMA-ES jobs of a generation (docs/design.md, "Executors").
 
-Every job of a generation (one CMA-ES run of one child) is independent and carries its own
-seed, so its result depends only on the job: the executor only decides where it runs, and
-results are identical whichever one is used. An executor is built once per run with the job
-function ``fn(context, job) -> result`` and the *context* (the task, i.e. the training data),
-and reused across generations. ``make_executor`` builds one by name:
-
-- ``serial``: in this process (``eant2.executors.base``, which also defines the interface and
-  the two ways a job fails, ``JobError`` and ``WorkerFaultError``);
-- ``processes``: a local pebble process pool with per-job retries and timeouts
-  (``eant2.executors.processes``);
-- ``ray``: a Ray cluster (``eant2.executors.ray``; Ray is imported only when one is built).
-
-``ExecutionParams`` holds these choices for an algorithm (``EANT2(params, execution=...)``):
-they are kept apart from the algorithm's parameters because they never change a result, so a
-run's identity and its checkpoint do not depend on them.
+Every job of a generation (one CMA-ES run of one child) carries its own seed, so the executor
+only decides where it runs and results are identical whichever one is used. ``make_executor``
+builds one by name: ``serial`` (in this process, ``eant2.executors.base``, which also defines
+the interface and the two ways a job fails), ``processes`` (a local pebble pool with per-job
+retries and timeouts, ``eant2.executors.processes``) or ``ray`` (a Ray cluster,
+``eant2.executors.ray``; Ray is imported only when one is built). ``ExecutionParams`` holds
+these choices apart from an algorithm's parameters, since they never change a result.
 """
 
 from __future__ import annotations
@@ -85,7 +77,7 @@ def make_executor(
 
 @dataclasses.dataclass(frozen=True)
 class ExecutionParams:
-    """Where an algorithm's jobs run; never what they compute (module docstring).
+    """Where an algorithm's jobs run; never what they compute (docs/design.md, "Executors").
 
     ``executor``: one of ``EXECUTORS``; ``n_workers``: the pool's processes, or a local Ray's
     CPUs; ``ray_address``: an existing Ray cluster (``"auto"`` for one started with
