@@ -2,18 +2,9 @@
 
 ``draw_network(genome)`` returns a matplotlib ``Figure`` (``fig.savefig("net.png")``), or draws
 on a given ``Axes``. matplotlib is needed only here and imported when drawing: ``pip install
-'eant2[draw]'``.
-
-A genome is the concatenation of the output neurons' sub-genomes; a neuron of arity k is
-followed by its k children; other genes are inputs, biases and forward/recurrent jumpers (a
-jumper's ``id`` is its source neuron; docs/design.md). ``from_genome`` turns the genome's layout
-(each gene's parent neuron, each neuron's level) into each neuron's incoming links, a
-``Structure``; other encodings (the report's NEAT networks) build a ``Structure`` of their own.
-
-Layout: inputs (and one bias node, if any bias gene) in the bottom row, outputs in the top row,
-each hidden neuron at 1 + the deepest of its children and forward-jumper sources; neurons in a
-row are ordered by the mean x of what feeds them, then (top-down) of what they feed. Edge width
-grows with |weight|.
+'eant2[draw]'``. ``from_genome`` turns a genome into a ``Structure``, each neuron with its
+incoming links, so other encodings (the report's NEAT networks) can be drawn by building a
+``Structure`` of their own; where each node goes: ``layout``.
 """
 
 from __future__ import annotations
@@ -70,6 +61,10 @@ class Structure:
 def from_genome(genome: Genome) -> Structure:
     """The drawing's view of ``genome``: each neuron's children (in gene order) as its links.
 
+    A genome is the concatenation of the output neurons' sub-genomes; a neuron of arity k is
+    followed by its k children; other genes are inputs, biases and forward/recurrent jumpers (a
+    jumper's ``id`` is its source neuron; docs/design.md, "The genome").
+
     The genome's own parse (``Genome.layout``) gives each gene's parent neuron and each neuron's
     topological level, so what is drawn is what the evaluator computes."""
     layout = genome.layout
@@ -92,7 +87,12 @@ def from_genome(genome: Genome) -> Structure:
 
 
 def layout(structure: Structure) -> dict[tuple[str, int], tuple[float, float]]:
-    """Positions of ``("input", i)``, ``("bias", 0)``, ``("neuron", id)`` in [0, 1] x [0, top]."""
+    """Positions of ``("input", i)``, ``("bias", 0)``, ``("neuron", id)`` in [0, 1] x [0, top].
+
+    Inputs (and one bias node, if any bias gene) in the bottom row, outputs in the top row,
+    each hidden neuron at 1 + the deepest of its children and forward-jumper sources; neurons
+    in a row are ordered by the mean x of what feeds them, then (top-down) of what they feed.
+    """
     level = structure.levels
     top = max(level.values())  # reached by an output: a hidden neuron always has a parent
     position: dict[tuple[str, int], tuple[float, float]] = {}
