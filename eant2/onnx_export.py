@@ -1,18 +1,10 @@
 """An EANT2 network as an ONNX model, to run wherever onnxruntime (or any ONNX runtime) runs.
 
 ``genome_to_onnx(genome)``; the command ``python -m eant2.export`` writes it to a file. The
-model is one step of the network (docs/export.md). Input ``inputs (N, n_inputs)``, output
-``outputs (N, n_outputs)``; a network with recurrent jumpers also has input ``state (N, S)``
-and output ``state_out (N, S)``: the outputs of the S neurons that recurrent jumpers read
-(ascending neuron id; the model's metadata ``state_neurons`` names them), zeros at an
-episode's first step, ``state_out`` fed back as the next step's ``state``. Its outputs equal
-``Network.step``'s (float64 by default; ``float32`` for runtimes that want it).
-
-How it is built: neurons in blocks, one per topological level (``Genome.layout.level``) and
-activation, each block's pre-activation a sum of constant matrix products (``inputs @ A + state
-@ R + earlier block @ B + b``), then its activation (``Tanh``, ``Sigmoid``, none); the outputs
-and the new state are products of the blocks with constant matrices holding the output genes'
-weights and the state's columns. ``onnx`` is needed only here (``pip install 'eant2[onnx]'``).
+model is one step of the network, its outputs equal to ``Network.step``'s; a recurrent network
+also takes and returns its state. The model's inputs and outputs: docs/export.md, "ONNX"; how
+the graph is built: ``genome_to_onnx``. ``onnx`` is needed only here (``pip install
+'eant2[onnx]'``).
 """
 
 from __future__ import annotations
@@ -125,7 +117,21 @@ ACTIVATION_OPS: dict[str, str | None] = {"identity": None, "tanh": "Tanh", "sigm
 
 
 def genome_to_onnx(genome: Genome, dtype: str = "float64") -> Any:
-    """The ONNX model (``onnx.ModelProto``) of one step of ``genome`` (module docstring)."""
+    """The ONNX model (``onnx.ModelProto``) of one step of ``genome``.
+
+    Input ``inputs (N, n_inputs)``, output ``outputs (N, n_outputs)``; a network with recurrent
+    jumpers also has input ``state (N, S)`` and output ``state_out (N, S)``: the outputs of the
+    S neurons that recurrent jumpers read (ascending neuron id; the model's metadata
+    ``state_neurons`` names them), zeros at an episode's first step, ``state_out`` fed back as
+    the next step's ``state``. ``dtype``: ``float64`` (the default) or ``float32`` for
+    runtimes that want it.
+
+    The neurons are built in blocks, one per topological level (``Genome.layout.level``) and
+    activation, each block's pre-activation a sum of constant matrix products (``inputs @ A +
+    state @ R + earlier block @ B + b``), then its activation (``Tanh``, ``Sigmoid``, none);
+    the outputs and the new state are products of the blocks with constant matrices holding
+    the output genes' weights and the state's columns.
+    """
     graph = Graph(dtype)
     layout, n_in, n_out = genome.layout, genome.n_inputs, genome.n_outputs
     roots = set(layout.roots)
