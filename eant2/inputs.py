@@ -2,14 +2,9 @@
 
 Every neuron's sum over its input and bias genes is one GEMM ``C_in @ [X, 1]^T`` shared by all
 candidates (``eant2.network``). The benchmark's 10 inputs span only 4 dimensions (docs/design.md,
-"The visual-servoing benchmark": the covariance has intrinsic dimension 4), so ``[X, 1]`` of
-shape ``(N, 11)`` has rank 5: writing ``[X, 1]^T = mix @ factor`` with ``factor (r, N)`` turns
-the GEMM into ``(C_in @ mix) @ factor``, about half the multiply-adds. The factorisation is a
-truncated SVD kept only if it reproduces ``[X, 1]`` to 1e-13 relative, so the results move by
-rounding only. It costs an SVD, so the last few prepared batches are cached: found by identity
-when the caller's array can not change (read-only down to its base), else by comparing its
-content with a private copy, so mutating the caller's array is safe. Callers evaluating many
-batches on one input set may also pass ``input_basis(X)`` itself to ``Network.forward``.
+"The visual-servoing benchmark"), so a low-rank ``[X, 1]^T = mix @ factor`` (a truncated SVD,
+kept only where exact to rounding) halves the GEMM's multiply-adds. An SVD is costly, so
+``input_basis`` caches the last few prepared batches; how it factors and caches: its docstring.
 """
 
 from __future__ import annotations
@@ -81,7 +76,17 @@ def _immutable(x: NDArray[np.float64]) -> bool:
 
 
 def input_basis(x: FloatArray) -> InputBasis:
-    """The prepared form of ``x (N, n_in)``, from the cache when the same values were seen."""
+    """The prepared form of ``x (N, n_in)``, from the cache when the same values were seen.
+
+    ``[X, 1]`` of the benchmark, shape ``(N, 11)``, has rank 5: writing ``[X, 1]^T = mix @
+    factor`` with ``factor (r, N)`` turns the GEMM into ``(C_in @ mix) @ factor``, about half
+    the multiply-adds. The factorisation is a truncated SVD kept only if it reproduces
+    ``[X, 1]`` to ``RANK_TOLERANCE`` relative, so the results move by rounding only. It costs
+    an SVD, so the last few prepared batches are cached: found by identity when the caller's
+    array can not change (read-only down to its base), else by comparing its content with a
+    private copy, so mutating the caller's array is safe. Callers evaluating many batches on one
+    input set may also pass ``input_basis(X)`` itself to ``Network.forward``.
+    """
     frozen = _immutable(x)
     with _lock:
         for entry in _cache:

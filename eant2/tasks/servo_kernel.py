@@ -3,14 +3,9 @@
 ``advance`` scores and executes the commanded moves of every candidate on every running task
 with ``fused.task_parts`` (the one-step fitness's own per-task arithmetic, so step 1 is the
 one-step fitness bit for bit), moves the camera, applies the stop rules of
-``eant2.tasks.closedloop`` (a marker outside the sensor, contact, a move that is not finite)
-and writes the step's figures per candidate. ``observe`` gives the next step's 10 inputs.
-
-The state of a task is its camera-frame marker centroid ``(cx, cy)`` and depth ``Z``: every
-pose of the benchmark has one rotation (the markers lie in a plane parallel to the sensor), so a
-camera-frame move ``d`` takes the marker points from ``P_c`` to ``P_c - d`` and marker j is
-seen at ``(c + offset_j) f / Z``. ``closedloop`` rebuilds the same from 4x4 poses; the two
-agree to rounding after step 1. ``cache=True``; no threads.
+``eant2.tasks.closedloop`` and writes the step's figures per candidate; ``observe`` gives the
+next step's 10 inputs. A task's state is three numbers, which ``advance`` explains.
+``cache=True``; no threads.
 """
 
 from __future__ import annotations
@@ -117,6 +112,12 @@ def advance(
     ``figures (5, lam)``: F, converged, failed, lost-marker and contact shares after the step.
     The quiet tasks go through ``_quiet``, the rest through ``fused.task_parts`` with every
     branch; both compute the one-step fitness's values operation for operation.
+
+    The state of a task is its camera-frame marker centroid ``(cx, cy)`` and depth ``Z``: every
+    pose of the benchmark has one rotation (the markers lie in a plane parallel to the sensor),
+    so a camera-frame move ``d`` takes the marker points from ``P_c`` to ``P_c - d`` and marker
+    j is seen at ``(c + offset_j) f / Z``. ``closedloop`` rebuilds the same from 4x4 poses; the
+    two agree to rounding after step 1.
     """
     lam, n = term.shape
     loud = np.empty(n, dtype=np.uint8)
