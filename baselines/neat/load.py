@@ -1,16 +1,12 @@
 """A NEAT network rebuilt from its JSON (``best/neat_genome.json``, ``algorithm.genome_to_dict``).
 
-``genome_from_dict`` makes a neat-python ``DefaultGenome`` with the logged node genes (bias,
-response, activation, aggregation) and connection genes (weight, enabled, innovation);
-``controller_from_dict`` compiles it with the vectorised evaluator (``baselines.neat.evaluate``,
-equal to ``neat.nn.FeedForwardNetwork.activate``) under the input and output keys neat-python
-gives ``num_inputs`` / ``num_outputs`` (-1..-n and 0..m-1). That is all a feed-forward network
-needs: the run's INI file (``neat_config.json``) holds only evolution settings.
-
-``python -m eant2.evaluate`` finds this format (``eant2.controllers.formats``) through the entry
-point ``neat`` of the group ``eant2.controller_formats`` (pyproject.toml), which names
-``FORMAT``; so ``eant2`` imports nothing from here.
-Any problem with the JSON is one ``ValueError`` naming it.
+``genome_from_dict`` makes a neat-python ``DefaultGenome`` with the logged node and connection
+genes; ``load_controller`` compiles it with the vectorised evaluator (``baselines.neat.evaluate``)
+under the input and output keys neat-python gives. That is all a feed-forward network needs:
+the run's INI file holds only evolution settings. ``python -m eant2.evaluate`` finds this
+format through the entry point ``neat`` of the group ``eant2.controller_formats``
+(pyproject.toml), which names ``FORMAT``, so ``eant2`` imports nothing from here. Any problem
+with the JSON is one ``ValueError`` naming it.
 """
 
 from __future__ import annotations
@@ -57,7 +53,13 @@ def _records(data: Mapping[str, Any], name: str, keys: frozenset[str]) -> list[M
 
 
 def genome_from_dict(data: Mapping[str, Any]) -> tuple[DefaultGenome, NEATParams]:
-    """The genome and the params fixing its input/output keys (``num_inputs``/``num_outputs``)."""
+    """The genome and the params fixing its input/output keys (``num_inputs``/``num_outputs``).
+
+    The node genes keep their logged bias, response, activation and aggregation, the connection
+    genes their weight, enabled flag and innovation; the inputs and outputs get the keys
+    neat-python gives ``num_inputs`` / ``num_outputs`` (-1..-n and 0..m-1). The run's INI file
+    (``neat_config.json``) is not needed.
+    """
     if not isinstance(data, Mapping):
         raise _invalid(f"expected an object, got {type(data).__name__}")
     for name in ("num_inputs", "num_outputs"):
