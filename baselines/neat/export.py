@@ -1,16 +1,11 @@
 """NEAT genomes (``best/neat_genome.json``) to ONNX: the network neat-python builds, one step.
 
-``genome_to_onnx(data)`` exports what ``neat.nn.FeedForwardNetwork.create`` makes of the genome
-(its node evaluations: the required nodes in layer order, each ``act(bias + response *
-agg(w * source))``, an unreachable output 0); with ``recurrent=True`` what
-``neat.nn.RecurrentNetwork.create`` makes (a genome evolved with ``feed_forward = False`` for an
-episodic task): every link reads its source's value of the previous step (inputs: this step's),
-so the state is the values of the evaluated nodes, input ``state (N, S)`` and output
-``state_out (N, S)`` in the model's metadata order ``state_nodes``, zeros at an episode's start.
-neat-python's functions are transcribed as in ``baselines.neat.functions`` (e.g. sigmoid of
-``5 z`` clamped, tanh of ``2.5 z``); aggregations ``sum``, ``product``, ``max``, ``min`` and
-``mean`` are exported (``maxabs`` and ``median`` are refused with one line).
-``python -m eant2.export`` finds this through ``FORMAT``'s exporter (``baselines.neat.load``).
+``genome_to_onnx(data)`` exports what ``neat.nn.FeedForwardNetwork.create`` makes of the
+genome, or with ``recurrent=True`` what ``neat.nn.RecurrentNetwork.create`` makes (for a genome
+evolved with ``feed_forward = False``), so the model computes what neat-python computes.
+``python -m eant2.export`` finds this through ``FORMAT``'s exporter (``baselines.neat.load``),
+so ``eant2`` imports nothing from here. What each network's model holds, and which functions
+are exported: ``genome_to_onnx``.
 """
 
 from __future__ import annotations
@@ -99,7 +94,18 @@ def _invalid(what: str) -> ValueError:
 
 
 def genome_to_onnx(data: Mapping[str, Any], dtype: str = "float64", recurrent: bool = False) -> Any:
-    """The ONNX model of one step of the NEAT genome JSON ``data`` (module docstring)."""
+    """The ONNX model of one step of the NEAT genome JSON ``data``.
+
+    Feed-forward: neat-python's node evaluations, the required nodes in layer order, each
+    ``act(bias + response * agg(w * source))``, and 0 for an unreachable output. With
+    ``recurrent=True`` every link reads its source's value of the previous step (inputs: this
+    step's), so the state is the values of the evaluated nodes: input ``state (N, S)`` and
+    output ``state_out (N, S)`` in the model's metadata order ``state_nodes``, zeros at an
+    episode's start. neat-python's functions are transcribed as in
+    ``baselines.neat.functions`` (e.g. sigmoid of ``5 z`` clamped, tanh of ``2.5 z``);
+    aggregations ``sum``, ``product``, ``max``, ``min`` and ``mean`` are exported (``maxabs``
+    and ``median`` are refused with one line).
+    """
     genome, params = genome_from_dict(data)
     config = neat_config(params)
     network_class = neat.nn.RecurrentNetwork if recurrent else neat.nn.FeedForwardNetwork
