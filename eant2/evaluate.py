@@ -39,7 +39,8 @@ def evaluate(
     damping: float = 1.0,
     data: Path | None = None,
 ) -> dict[str, Any]:
-    """The figures ``main`` prints (module docstring) for a controller file or name."""
+    """The figures ``main`` prints for a controller file or name (docs/own-task.md, "Scoring a
+    network on the benchmark")."""
     scenario = load_scenario(dataset, data)
     task = scenario.task
     figures: dict[str, Any] = {"controller": controller, "dataset": task.dataset}
