@@ -29,8 +29,9 @@ ROTATION: FloatArray = np.diag([1.0, -1.0, -1.0])
 
 @dataclasses.dataclass(frozen=True)
 class Ranges:
-    """World and sampling ranges (lengths in mm; ``eant2/tasks/data/CONVENTIONS.md``). The defaults are the
-    first calibration's (``V1``); ``V2``, the default data set's, changes seven of them."""
+    """World and sampling ranges (lengths in mm; ``eant2/tasks/data/CONVENTIONS.md``). The
+    defaults are the first calibration's (``V1``); ``V2``, the default data set's, changes seven
+    of them."""
 
     seed: int = 2007
     n_teach: int = 29
