@@ -61,6 +61,8 @@ COLUMNS = (
     "wall_time_s",
     "git_commit",
 )
+#: the integer columns (``generalisation`` too: a count of starts)
+COUNTS = ("seed", "solved", "evaluations_to_solve", "evaluations", "generalisation", "budget")
 
 
 class RunsFileError(ValueError):
@@ -93,6 +95,9 @@ def append_rows(path: Path, rows: Iterable[Mapping[str, Any]]) -> int:
     frame = pd.DataFrame(list(rows), columns=list(COLUMNS))
     if frame.empty:
         return 0
+    # counts stay integers in the file when a round holds an unsolved run (an empty cell)
+    for column in COUNTS:
+        frame[column] = pd.to_numeric(frame[column]).round().astype("Int64")
     path.parent.mkdir(parents=True, exist_ok=True)
     frame.to_csv(path, mode="a", header=not path.exists(), index=False)
     return len(frame)

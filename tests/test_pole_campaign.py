@@ -138,3 +138,19 @@ def test_a_budget_below_one_is_refused_with_one_line(tmp_path: Path) -> None:
     assert done.stderr.strip().splitlines()[-1] == (
         "error: budget=0: must be an integer >= 1, or null (no limit)"
     )
+
+
+def test_appended_counts_stay_integers_beside_an_unsolved_run(tmp_path: Path) -> None:
+    """A round with an unsolved run (no evaluations_to_solve) still writes counts as integers."""
+    from pipelines.pole_runs import COLUMNS, append_rows, read_runs
+
+    base = dict.fromkeys(COLUMNS, "")
+    base |= {"method": "neat", "variant": "double_pole", "budget": 100000, "git_commit": "x"}
+    solved = base | {"seed": 0, "solved": 1, "evaluations_to_solve": 2415, "evaluations": 2550}
+    unsolved = base | {"seed": 1, "solved": 0, "evaluations_to_solve": None, "evaluations": 100050}
+    path = tmp_path / "runs.csv"
+    assert append_rows(path, [solved | {"wall_time_s": 1.5}, unsolved | {"wall_time_s": 2.0}]) == 2
+    lines = path.read_text().splitlines()
+    assert lines[1].split(",")[:6] == ["neat", "double_pole", "0", "1", "2415", "2550"]
+    assert lines[2].split(",")[:6] == ["neat", "double_pole", "1", "0", "", "100050"]
+    assert list(read_runs(path)["seed"]) == [0, 1]
