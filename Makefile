@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 EXPERIMENT ?= quick
 
-.PHONY: reproduce paper reference test test-fast test-latest lock golden lint bench report ui docs clean help ablation levers pole
+.PHONY: reproduce paper reference test test-fast test-latest lock golden lint bench report ui docs clean help ablation levers pole servo_loop
 
 help:
 	@echo "make reproduce   quick reproduction: sweep (experiment=$(EXPERIMENT)) -> MLflow (sqlite) -> PDF report"
@@ -13,6 +13,7 @@ help:
 	@echo "make reference   after make paper: its report, tables, histories and speed floor -> reports/reference/"
 	@echo "make ablation    one factor at a time to generation 15 (experiment=ablation15, hours); run again to resume"
 	@echo "make levers      EANT2 with each CMA-ES speed lever, 5 seeds to generation 15 (experiment=cma_levers, hours)"
+	@echo "make servo_loop  controllers trained in the closed loop, 10 variants x 5 seeds (hours) -> reports/reference/servo_loop/"
 	@echo "make pole        the pole campaign (seeds 0-49, 3 methods x 3 variants, hours) -> runs.csv + page; run again to resume"
 	@echo "make test        lint, type-check and the whole test suite in $(VENV)"
 	@echo "make test-fast   the same without tests marked slow"
@@ -146,6 +147,19 @@ levers: $(STAMP)
 		$(BIN)/python -m pipelines.run -m experiment=cma_levers $(PAPER_JOBS) \
 		hydra.sweep.dir=$(LEVERS_SWEEP)
 	$(BIN)/python -m pipelines.report.cma_levers --experiment cma_levers --out reports/reference
+
+# Learned servoing trained in the closed loop (conf/experiment/servo_loop.yaml: 10 variants x 5
+# seeds, longest first), like `make ablation`: a fixed directory, resume=true, each stretch's wall
+# time and load in $(SERVO_LOOP_OUT)/time.json; then every finished run, its best genome and the
+# page "Servo loop" into $(SERVO_LOOP_OUT) (pipelines.report.servo_loop), whose recorded runs the
+# sweep skips.
+SERVO_LOOP_OUT ?= reports/reference/servo_loop
+SERVO_LOOP_SWEEP ?= multirun/servo_loop
+servo_loop: $(STAMP)
+	$(BIN)/python -m pipelines.sweeptime --log $(SERVO_LOOP_OUT)/time.json -- \
+		$(BIN)/python -m pipelines.run -m experiment=servo_loop $(PAPER_JOBS) \
+		hydra.sweep.dir=$(SERVO_LOOP_SWEEP)
+	$(BIN)/python -m pipelines.report.servo_loop --out $(SERVO_LOOP_OUT)
 
 # The pole campaign (pipelines/pole_campaign.py): seeds 0-49 of EANT2, fixed-network CMA-ES and
 # NEAT on the three pole variants, cheapest cells first, each finished run appended to the

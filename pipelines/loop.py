@@ -154,8 +154,19 @@ class Progress:
             int(metrics.get("best_size", 0)),
             metrics.get("test_fitness", math.nan),
             rate,
-            time.strftime("%H:%M:%S", time.gmtime(eta)),
+            duration(eta),
         )
+
+
+def duration(seconds: float) -> str:
+    """``seconds`` as ``H:MM:SS``, hours past 24 included (a clock time would wrap at a day);
+    beyond 99 days, whose estimate is no forecast (a generation count that only bounds a run
+    ended by its evaluation budget or first solution), ``> 99 days``."""
+    if not math.isfinite(seconds) or seconds > 99 * 86400:
+        return "> 99 days"
+    minutes, secs = divmod(round(max(seconds, 0.0)), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours}:{minutes:02d}:{secs:02d}"
 
 
 def start_state(

@@ -48,6 +48,8 @@ def read(path: Path) -> pd.DataFrame:
     missing = [c for c in COLUMNS if c not in frame.columns]
     if missing:
         raise RecordError(f"{path}: not a records file (no column {missing[0]!r})")
+    if frame.empty:  # the header alone, as ``write`` leaves a file with no finished run yet
+        return pd.DataFrame({c: pd.Series(dtype=_dtype(c)) for c in COLUMNS})
     numeric = frame[["seed", "generation", "best_fitness", "best_size"]]
     if numeric.isna().any().any() or not all(map(pd.api.types.is_numeric_dtype, numeric.dtypes)):
         raise RecordError(f"{path}: a seed, generation, fitness or size is missing or not a number")

@@ -180,3 +180,16 @@ def test_a_corrupt_record_fails_with_one_line(tmp_path: Path) -> None:
     (line,) = result.stderr.strip().splitlines()
     assert "skip_recorded" in line and "runs.csv" in line and "no column" in line
     assert not (tmp_path / "mlflow.db").exists()
+
+
+def test_a_records_file_with_no_run_yet_reads_as_empty_and_holds_nothing(tmp_path: Path) -> None:
+    """``records.write`` of no finished run leaves the header alone; reading it back is an empty
+    frame of the file's types, not an error."""
+    path = tmp_path / "runs.csv"
+    records.write(path, pd.DataFrame(columns=records.COLUMNS))
+    frame = records.read(path)
+    assert frame.empty and list(frame.columns) == records.COLUMNS
+    assert frame["seed"].dtype == "int64" and frame["best_fitness"].dtype == "float64"
+    assert not records.holds(path, "eant2:paper-rule", 0)
+    _recorded(path, "eant2:paper-rule", 0)
+    assert records.holds(path, "eant2:paper-rule", 0)

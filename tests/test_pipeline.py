@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import json
+import math
 import os
 import shutil
 import signal
@@ -392,3 +393,13 @@ def test_used_directory_or_corrupt_checkpoint_is_refused_unchanged(tmp_path: Pat
     (run,) = _runs(_client(tmp_path))
     assert run.info.status == "FINISHED"  # not reopened
     _assert_complete(_client(tmp_path), run, 3)
+
+
+def test_the_progress_line_counts_hours_past_a_day_and_drops_a_forecast_of_no_use() -> None:
+    """A clock time wraps at 24 h; an eta of months comes from a generation count that only
+    bounds a run its evaluation budget or first solution ends (the pole runs)."""
+    from pipelines.loop import duration
+
+    assert duration(0.4) == "0:00:00" and duration(3725) == "1:02:05"
+    assert duration(26 * 3600 + 61) == "26:01:01"
+    assert duration(1e9) == "> 99 days" and duration(math.inf) == "> 99 days"

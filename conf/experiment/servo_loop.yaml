@@ -6,11 +6,15 @@
 # with the exact depth, with one fixed depth guess (the mean teach depth) and with each task's
 # teach-pose depth (which, with the teach image, fixes the goal). Per-algorithm
 # sizes: experiment/per_algorithm/servo_loop_<algorithm>.yaml. The one-step-trained references
-# are the paper experiment's runs. Jobs are listed longest first.
+# are the paper experiment's runs. Jobs are listed longest first. `make servo_loop` runs the sweep
+# in a fixed directory with resume=true and keeps each finished run and its genome in
+# reports/reference/servo_loop/ (pipelines/report/servo_loop.py); the jobs recorded there are not
+# run again, on any machine.
 defaults:
   - override /task: servo_loop
 tracking:
   experiment_name: servo_loop
+skip_recorded: reports/reference/servo_loop/runs.csv
 hydra:
   sweeper:
     params:

@@ -296,8 +296,19 @@ def collect(
             ),
         )
     controllers, notes = read_controllers(client, per_run)
+    return score_all(controllers, notes, loaded, cache_dir(client.tracking_uri))
+
+
+def score_all(
+    controllers: list[Controller],
+    notes: list[str],
+    loaded: Mapping[str, Scenario],
+    folder: Path,
+) -> Beyond:
+    """The page's data for ``controllers`` (from a store, or from files kept elsewhere), the
+    named references beside them; ``notes`` gains a line per controller that cannot be scored.
+    ``folder``: the cache (``cached_score``)."""
     loop_rows, one_rows, kept = [], [], []
-    folder = cache_dir(client.tracking_uri)
     for c in controllers:
         try:
             figures = cached_score(c, loaded, folder)

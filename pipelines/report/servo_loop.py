@@ -1,0 +1,247 @@
+"""The loop-trained controllers' reference runs (``experiment=servo_loop``), kept in the repository.
+
+A servo-loop sweep takes more hours than one machine keeps, so what it made is written under
+``--out`` (default ``reports/reference/servo_loop``) and the page is rebuilt from those files
+alone, on any machine:
+
+- ``runs.csv``: the history of every FINISHED run of the experiment on v2 (``pipelines.records``;
+  the sweep's ``skip_recorded=`` runs only the jobs it does not hold);
+- ``genomes/<group>-seed<S>.json``: each such run's best controller (``best/genome.json``, or
+  NEAT's ``best/neat_genome.json``), listed in ``genomes.csv`` with its group, seed and run;
+  ``python -m eant2.evaluate`` replays any of them;
+- ``closed_loop.csv`` and ``one_step.csv``: every controller and the named references scored
+  by ``pipelines.report.beyond_data`` (F, converged and failed per step, damping and set; the
+  one-step F), ``servo_loop.png`` (the report's page "Servo loop") and ``servo_loop.md``: the
+  table after step 10, the goal beside each loop-trained EANT2 genome, and the runs.
+
+``python -m pipelines.report.servo_loop [--uri sqlite:///mlflow.db] [--experiment servo_loop]
+[--out DIR]``: the store's finished runs are merged in (a run in both is taken from the store),
+then everything is rebuilt from ``DIR``. Without a store it rebuilds from ``DIR`` with a note.
+Exit 0, or 1 with one line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import pandas as pd
+
+from pipelines import records
+from pipelines.report import beyond_data, servo_page
+from pipelines.report.beyond_data import STEPS, Beyond, Controller
+from pipelines.report.data import ReportError, Selection, load_experiment, open_client
+from pipelines.report.summary import label, method_of, order
+
+__all__ = ["DEFAULT_OUT", "GOAL", "export_controllers", "goal_rows", "main", "read_controllers"]
+
+#: The reference a loop-trained controller must at least reach after ``STEPS`` steps: the
+#: Image Jacobian with one fixed depth guess, damped (A = 0.5), on v2's training set.
+GOAL = ("jacobian_fixed_depth", 0.5, "train")
+#: Where ``make servo_loop`` keeps the runs (``conf/experiment/servo_loop.yaml`` skips them).
+DEFAULT_OUT = Path("reports/reference/servo_loop")
+INDEX = "genomes.csv"
+INDEX_COLUMNS = ["group", "seed", "run_id", "file", "source"]
+
+
+def _stem(group: str, seed: int | None) -> str:
+    return f"{group.replace(':', '_')}-seed{seed}"
+
+
+def export_controllers(found: Sequence[Controller], out: Path) -> pd.DataFrame:
+    """Write each controller to ``out/genomes/`` and merge it into ``out/genomes.csv`` (a run
+    already listed for its group and seed is replaced); returns the merged index."""
+    folder = out / "genomes"
+    folder.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for c in found:
+        name = f"{_stem(c.algorithm, c.seed)}.json"
+        (folder / name).write_text(json.dumps(c.data, indent=1, sort_keys=True) + "\n")
+        rows.append([c.algorithm, c.seed, c.run_id, f"genomes/{name}", c.file])
+    fresh = pd.DataFrame(rows, columns=INDEX_COLUMNS)
+    index = _read_index(out)
+    if not fresh.empty:
+        keep = ~index.set_index(["group", "seed"]).index.isin(
+            fresh.set_index(["group", "seed"]).index
+        )
+        index = pd.concat([index[keep], fresh], ignore_index=True) if keep.any() else fresh
+    index = index.sort_values(["group", "seed"], ignore_index=True)
+    index.to_csv(out / INDEX, index=False)
+    return index
+
+
+def _read_index(out: Path) -> pd.DataFrame:
+    path = out / INDEX
+    if not path.exists():
+        return pd.DataFrame(columns=INDEX_COLUMNS)
+    try:
+        index = pd.read_csv(path, dtype={"group": str, "run_id": str, "file": str, "source": str})
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise ReportError(f"{path}: not a genome index ({' '.join(str(exc).split())})") from None
+    missing = [c for c in INDEX_COLUMNS if c not in index.columns]
+    if missing:
+        raise ReportError(f"{path}: not a genome index (no column {missing[0]!r})")
+    return index[INDEX_COLUMNS]
+
+
+def read_controllers(out: Path) -> tuple[list[Controller], list[str]]:
+    """The controllers ``out/genomes.csv`` lists, and a note for each file that is missing or
+    not JSON (left out)."""
+    found, notes = [], []
+    for row in _read_index(out).to_dict(orient="records"):
+        path = out / str(row["file"])
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, ValueError) as error:
+            who = f"{row['group']} seed {row['seed']}"
+            notes.append(f"{who}: {path} unreadable ({error}); left out")
+            continue
+        seed = int(row["seed"])
+        found.append(Controller(row["group"], seed, row["run_id"], str(row["source"]), data))
+    return found, notes
+
+
+def goal_rows(beyond: Beyond) -> list[dict[str, object]]:
+    """Per loop-trained EANT2 controller: its share converged after ``STEPS`` steps on the goal's
+    set at A = 1 and 0.5, and the goal's share (``GOAL``); ``reached`` when either damping
+    reaches it."""
+    name, damping, prefix = GOAL
+    last = beyond.closed_loop[beyond.closed_loop["step"] == STEPS]
+    column = f"{prefix}_converged"
+    goal = float(last[(last["algorithm"] == name) & (last["damping"] == damping)][column].iloc[0])
+    rows: list[dict[str, object]] = []
+    for c in beyond.controllers:
+        if method_of(c.algorithm) != "eant2":
+            continue
+        mine = last[(last["run_id"] == c.run_id) & (last["algorithm"] == c.algorithm)]
+        shares = {a: float(mine[mine["damping"] == a][column].iloc[0]) for a in (1.0, 0.5)}
+        rows.append(
+            {
+                "group": c.algorithm,
+                "seed": c.seed,
+                "converged_A1": shares[1.0],
+                "converged_A0.5": shares[0.5],
+                "goal": goal,
+                "reached": max(shares.values()) >= goal,
+            }
+        )
+    return rows
+
+
+def _markdown_table(header: list[str], rows: list[list[str]]) -> str:
+    header = [h.replace("\n", " ") for h in header]
+    lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+    return "\n".join([*lines, *("| " + " | ".join(r) + " |" for r in rows)])
+
+
+def page(beyond: Beyond, runs: pd.DataFrame, index: pd.DataFrame, notes: Sequence[str]) -> str:
+    """``servo_loop.md``: the table after step ``STEPS``, the goal per genome and the runs."""
+    name, damping, _ = GOAL
+    header, rows = servo_page.table_rows(beyond)
+    goals = goal_rows(beyond)
+    goal_lines = [
+        f"| {label(str(g['group']))} | {g['seed']} | {g['converged_A1']:.2f} | "
+        f"{g['converged_A0.5']:.2f} | {g['goal']:.2f} | {'yes' if g['reached'] else 'no'} |"
+        for g in goals
+    ]
+    last = runs.sort_values("generation").groupby(records.KEY).tail(1)
+    run_lines = []
+    for r in last.to_dict(orient="records"):
+        listed = index[(index["group"] == r["group"]) & (index["seed"] == r["seed"])]
+        genome = f"`{listed['file'].iloc[0]}`" if not listed.empty else "-"
+        run_lines.append(
+            f"| {label(r['group'])} | {r['seed']} | {r['generation']} | {r['best_fitness']:.4f} "
+            f"| {r['evaluations']:.0f} | {r['wall_time_s']:.0f} | {genome} | "
+            f"{str(r['git_commit'])[:10]} |"
+        )
+    parts = [
+        "# Servo loop: the loop-trained controllers' reference runs\n",
+        "Made by `make servo_loop` (`experiment=servo_loop`, v2); rebuilt from the files beside "
+        "this page by `python -m pipelines.report.servo_loop`. Every controller is scored by "
+        "the benchmark's own physics on five sets (v2 training and test start poses, unseen "
+        "teach poses, image noise sd 0.005 and 0.02 mm); the Image Jacobian (exact depth, one "
+        "fixed depth guess, each task's teach-pose depth) and no movement are the references.\n",
+        f"## After step {STEPS}: F, share converged (0.01 mm RMS) and failed\n",
+        "Means over each method's controllers; the last column is the one-step F on v2's "
+        "training set, the paper's own measure (what training on the loop gives up).\n",
+        _markdown_table(header, rows) + "\n",
+        "## The goal: at least the damped Image Jacobian with a fixed depth guess\n",
+        f"Share of v2's training tasks converged after {STEPS} steps, per loop-trained EANT2 "
+        f"genome, at A = 1 and A = 0.5, against {label(name)} at A = {damping:g}.\n",
+        "| method | seed | converged, A = 1 | converged, A = 0.5 | goal | reached |\n"
+        "| --- | --- | --- | --- | --- | --- |\n" + "\n".join(goal_lines)
+        if goal_lines
+        else "No loop-trained EANT2 genome yet.",
+        "",
+        "## Runs\n",
+        "Last generation of each finished run (`runs.csv`), its best fitness on the loop, "
+        "evaluations, wall time in seconds (on the machine and load it ran under) and genome.\n",
+        "| method | seed | generation | best F | evaluations | wall s | genome | commit |\n"
+        "| --- | --- | --- | --- | --- | --- | --- | --- |\n" + "\n".join(run_lines),
+        "",
+    ]
+    if notes:
+        parts += ["## Notes\n", *(f"- {n}" for n in notes), ""]
+    parts += ["![Servo loop](servo_loop.png)", ""]
+    return "\n".join(parts)
+
+
+def _store(options: argparse.Namespace, out: Path, record: Path) -> list[str]:
+    """Merge the store's finished runs into ``record`` and their controllers into ``out``;
+    a note instead when there is no store but ``out`` holds runs already."""
+    try:
+        client = open_client(options.uri)
+        selection = Selection(options.experiment, statuses=("FINISHED",), dataset="v2")
+        data = load_experiment(client, selection)
+    except ReportError as error:
+        if not record.exists():
+            raise
+        return [f"store not read ({error}); rebuilt from {out} alone"]
+    from pipelines.report.ablation import store_rows
+
+    records.write(record, records.merge(records.read(record), store_rows(data.runs, data.history)))
+    found, notes = beyond_data.read_controllers(client, data.runs)
+    export_controllers(found, out)
+    return notes
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m pipelines.report.servo_loop", description=__doc__
+    )
+    parser.add_argument("--uri", default="sqlite:///mlflow.db", help="MLflow tracking URI")
+    parser.add_argument("--experiment", default="servo_loop", help="MLflow experiment")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    options = parser.parse_args(argv)
+    out: Path = options.out
+    record = out / "runs.csv"
+    try:
+        notes = _store(options, out, record)
+        runs = records.read(record)
+        found, unreadable = read_controllers(out)
+        loaded = beyond_data.scenarios()
+        beyond = beyond_data.score_all(
+            found, notes + unreadable, loaded, beyond_data.cache_dir(options.uri)
+        )
+        index = _read_index(out)
+    except (ReportError, records.RecordError) as error:
+        print(f"servo_loop: {error}", file=sys.stderr)
+        return 1
+    beyond.closed_loop.to_csv(out / "closed_loop.csv", index=False, float_format="%.17g")
+    beyond.one_step.to_csv(out / "one_step.csv", index=False, float_format="%.17g")
+    figure = servo_page.figure(beyond)
+    figure.savefig(out / "servo_loop.png", dpi=110)
+    (out / "servo_loop.md").write_text(page(beyond, runs, index, beyond.notes))
+    methods = ", ".join(label(a) for a in order(beyond.one_step["algorithm"]))
+    print(
+        f"servo_loop: {len(found)} controllers and the references ({methods}) -> "
+        f"{out}/servo_loop.md, .png, closed_loop.csv, one_step.csv"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
