@@ -13,7 +13,9 @@ jobs one after another), with the variant's evaluation budget
 (``pipelines.pole_runs``). So an interruption costs at most the unfinished runs' progress since
 their last checkpoint: run the same command again and it exports what finished, resumes what
 was under way and starts the rest (``--export-only``: only the export, e.g. to commit the runs
-file while a sweep is still under way).
+file while a sweep is still under way). Each solved run's network is kept beside the runs file,
+``genomes/<method>-<variant>-seed<S>.json``, for ``python -m eant2.evaluate GENOME --task
+VARIANT`` to replay.
 
 What a method needs for the budget to bind: EANT2 and NEAT get ``algorithm.generations`` far
 above what the budget allows (the run ends at the budget or its first solution); fixed_cmaes
@@ -49,6 +51,9 @@ EXPERIMENT = "pole_campaign"
 SWEEP_ROOT = Path("multirun") / EXPERIMENT
 #: Generations that never bind before the budget (EANT2 and NEAT).
 UNBOUNDED_GENERATIONS = 1_000_000
+#: Where the solutions' genomes are kept, beside the runs file, and the files a run logs them as.
+GENOMES = "genomes"
+GENOME_FILES = ("genome.json", "neat_genome.json")
 NEAT_INPUTS = {"single_pole": 4, "double_pole": 6, "double_pole_no_velocities": 3}
 
 
@@ -122,11 +127,52 @@ def finished_rows(root: Path, skip: set[tuple[str, str, int]]) -> list[dict[str,
     return [rows[k] for k in sorted(rows)]
 
 
+def save_genomes(root: Path, folder: Path, fresh: set[tuple[str, str, int]]) -> int:
+    """Copy the solution of every FINISHED, solved run under ``root`` to
+    ``folder/<method>-<variant>-seed<S>.json`` (its ``best/genome.json``, NEAT's
+    ``best/neat_genome.json``): written when missing or when the run is in ``fresh`` (just
+    appended to the runs file); returns how many were written."""
+    import shutil
+    import tempfile
+
+    from mlflow import MlflowClient
+
+    written = 0
+    for path in sorted(root.glob("**/mlflow_run.json")):
+        record = json.loads(path.read_text())
+        client = MlflowClient(record["tracking_uri"])
+        run = client.get_run(record["run_id"])
+        tags = run.data.tags
+        key = (tags["algorithm"], tags["dataset"], int(tags["seed"]))
+        target = folder / f"{key[0]}-{key[1]}-seed{key[2]}.json"
+        solved = run.data.metrics.get("solved", 0.0) == 1.0
+        if run.info.status != "FINISHED" or not solved or (target.exists() and key not in fresh):
+            continue
+        present = {
+            a.path.rsplit("/", 1)[-1] for a in client.list_artifacts(run.info.run_id, "best")
+        }
+        name = next((n for n in GENOME_FILES if n in present), None)
+        if name is None:
+            continue
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory() as scratch:
+            shutil.copyfile(
+                client.download_artifacts(run.info.run_id, f"best/{name}", scratch), target
+            )
+        written += 1
+    return written
+
+
 def export(runs_file: Path, root: Path = SWEEP_ROOT) -> int:
-    """Append the finished runs not yet in ``runs_file``; returns how many."""
+    """Append the finished runs not yet in ``runs_file``, and keep the solutions' genomes in
+    ``genomes/`` beside it (``save_genomes``); returns how many runs were appended."""
     if not root.is_dir():
         return 0
-    return append_rows(runs_file, finished_rows(root, recorded(read_runs(runs_file))))
+    rows = finished_rows(root, recorded(read_runs(runs_file)))
+    appended = append_rows(runs_file, rows)
+    fresh = {(r["method"], r["variant"], int(r["seed"])) for r in rows}
+    save_genomes(root, runs_file.parent / GENOMES, fresh)
+    return appended
 
 
 def _seeds(text: str) -> list[int]:

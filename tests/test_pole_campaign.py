@@ -4,6 +4,7 @@ solution; bad arguments end with one line and status 2."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -107,10 +108,21 @@ def test_a_finished_run_is_exported_once_and_then_skipped(tmp_path: Path) -> Non
     )
     solved = client.get_metric_history(run.info.run_id, "solved")
     assert [m.value for m in solved][-1] == 1.0 and len(solved) < 20  # stopped at the solution
+    genome = tmp_path / "genomes" / "fixed_cmaes-single_pole-seed3.json"  # the solution, kept
+    replay = subprocess.run(
+        [sys.executable, "-m", "eant2.evaluate", str(genome), "--task", "single_pole", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert replay.returncode == 0, replay.stderr[-2000:]
+    assert json.loads(replay.stdout)["solved"] == 1.0
+    genome.unlink()  # a genome missing beside a recorded run is copied again by the export
     again = _campaign(tmp_path, *cell)
     assert again.returncode == 0, again.stderr[-3000:]
     assert "pipelines.run -m" not in again.stdout and "exported 0 finished runs" in again.stdout
     assert len(read_runs(tmp_path / "runs.csv")) == 1
+    assert genome.is_file()
 
 
 def test_bad_arguments_end_with_one_line_and_status_2(tmp_path: Path) -> None:
