@@ -18,8 +18,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from eant2.controllers import load_controller
-from eant2.genome import Genome, read_json
+from eant2 import controllers
 from eant2.tasks import closedloop
 from eant2.tasks.testsets import load_scenario, scenario_names
 
@@ -48,7 +47,7 @@ def evaluate(
         policy = NAMED[controller]
         figures["kind"] = controller
     else:
-        loaded = load_controller(Path(controller))
+        loaded = controllers.load_controller(Path(controller))
         if (loaded.n_inputs, loaded.n_outputs) != (task.n_inputs, task.n_outputs):
             raise ValueError(
                 f"{loaded.kind} has {loaded.n_inputs} inputs and {loaded.n_outputs} outputs; "
@@ -71,25 +70,19 @@ def evaluate(
 
 
 def replay(controller: str, task_name: str) -> dict[str, Any]:
-    """The figures of an EANT2 genome file on the episodic task ``task_name`` (``--task``)."""
-    from eant2.network import compile
+    """The figures of a genome file (EANT2, or a format with a policy loader such as NEAT's)
+    on the episodic task ``task_name`` (``--task``)."""
     from eant2.tasks.pole import load_task
 
     task = load_task(dataset=task_name)
-    path = Path(controller)
-    try:
-        genome = Genome.from_dict(read_json(path))
-    except ValueError as error:
-        if str(path) in str(error):
-            raise
-        raise ValueError(f"genome file {str(path)!r}: {error}") from None
-    if (genome.n_inputs, genome.n_outputs) != (task.n_inputs, task.n_outputs):
+    loaded = controllers.load_policy(Path(controller))
+    if (loaded.n_inputs, loaded.n_outputs) != (task.n_inputs, task.n_outputs):
         raise ValueError(
-            f"the genome has {genome.n_inputs} inputs and {genome.n_outputs} outputs; "
+            f"the genome has {loaded.n_inputs} inputs and {loaded.n_outputs} outputs; "
             f"{task_name} needs {task.n_inputs} and {task.n_outputs}"
         )
-    figures: dict[str, Any] = {"controller": controller, "task": task_name, "size": len(genome)}
-    figures.update(task.replay(compile(genome), genome.weights))
+    figures: dict[str, Any] = {"controller": controller, "task": task_name, "size": loaded.size}
+    figures.update(task.replay(loaded.policy, loaded.weights))
     return figures
 
 

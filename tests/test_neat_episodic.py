@@ -4,6 +4,8 @@ the refusal of recurrent genomes on a one-step task."""
 from __future__ import annotations
 
 import copy
+import json
+from pathlib import Path
 from typing import Any
 
 import neat
@@ -13,6 +15,7 @@ import pytest
 from baselines.neat import NEAT, NEATParams
 from baselines.neat.config import neat_config
 from baselines.neat.recurrent import RecurrentPolicy
+from eant2 import controllers
 from eant2.tasks import cartpole
 from eant2.tasks.pole import load_task
 from eant2.tasks.visual_servoing import load_task as load_servoing
@@ -84,3 +87,30 @@ def test_recurrent_genomes_are_refused_on_the_one_step_task() -> None:
     algo = NEAT(NEATParams(feed_forward=False))
     with pytest.raises(ValueError, match="feed_forward=False needs an episodic task"):
         algo.init(load_servoing(), np.random.default_rng(0))
+
+
+def test_a_saved_genome_replays_as_its_run_ran_it(tmp_path: Path) -> None:
+    """``best/neat_genome.json`` says whether its run was feed-forward; ``eant2.evaluate
+    --task`` runs it that way (a file without the key: recurrent, as the pole runs were), and
+    its episode is the one the run's policy gives."""
+    from baselines.neat.algorithm import genome_to_dict
+    from baselines.neat.evaluate import FeedForwardPolicy
+    from eant2.evaluate import replay
+
+    genomes, config = _population(3)
+    params = NEATParams(num_inputs=3, num_outputs=1, feed_forward=False, pop_size=8)
+    data = json.loads(json.dumps(genome_to_dict(genomes[0], params)))
+    assert data["feed_forward"] is False
+    task = load_task(dataset="double_pole_no_velocities")
+    expected = task.replay(RecurrentPolicy([genomes[0]], config), np.zeros(0))
+    path = tmp_path / "neat_genome.json"
+    for variant in (data, {k: v for k, v in data.items() if k != "feed_forward"}):
+        path.write_text(json.dumps(variant))
+        assert controllers.load_policy(path).policy.__class__ is RecurrentPolicy
+        figures = replay(str(path), "double_pole_no_velocities")
+        assert {k: figures[k] for k in expected} == expected
+    path.write_text(json.dumps(data | {"feed_forward": True}))
+    assert isinstance(controllers.load_policy(path).policy, FeedForwardPolicy)
+    path.write_text(json.dumps(data | {"feed_forward": "yes"}))
+    with pytest.raises(ValueError, match=r"neat_genome.json.*feed_forward must be true or false"):
+        controllers.load_policy(path)

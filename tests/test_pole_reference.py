@@ -1,7 +1,7 @@
 """The committed pole runs are what they say: every solved run of the runs file has its network
 kept beside it, and the networks replay as solutions (``python -m eant2.evaluate GENOME --task
-VARIANT``): the first seed of each EANT2 and fixed-network cell, generalisation included
-without velocities, by the same code a user runs."""
+VARIANT``): the first seed of each cell, generalisation included without velocities, by the
+same code a user runs (NEAT's as its runs ran them, by neat-python's ``RecurrentNetwork``)."""
 
 from __future__ import annotations
 

@@ -124,6 +124,7 @@ def genome_to_dict(genome: DefaultGenome, params: NEATParams) -> dict[str, Any]:
         "fitness": genome.fitness,
         "num_inputs": params.num_inputs,
         "num_outputs": params.num_outputs,
+        "feed_forward": params.feed_forward,
         "nodes": [
             {
                 "key": k,

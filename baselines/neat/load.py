@@ -11,6 +11,7 @@ with the JSON is one ``ValueError`` naming it.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
@@ -19,8 +20,9 @@ from neat.genes import DefaultConnectionGene, DefaultNodeGene
 from neat.genome import DefaultGenome
 
 from baselines.neat.config import NEATParams, neat_config
-from baselines.neat.evaluate import ACTIVATIONS, AGGREGATIONS, compile_genome
-from eant2.controllers import Format, LoadedController
+from baselines.neat.evaluate import ACTIVATIONS, AGGREGATIONS, FeedForwardPolicy, compile_genome
+from baselines.neat.recurrent import RecurrentPolicy
+from eant2.controllers import Format, LoadedController, LoadedPolicy
 
 _NODE_KEYS = frozenset({"key", "bias", "response", "activation", "aggregation"})
 _LINK_KEYS = frozenset({"in", "out", "weight", "enabled", "innovation"})
@@ -130,10 +132,46 @@ def load_controller(data: Mapping[str, Any]) -> LoadedController:
     )
 
 
+def load_policy(data: Mapping[str, Any]) -> LoadedPolicy:
+    """The NEAT network of the JSON as an episodic policy (``eant2.episodic.Policy``), run as
+    its run ran it: ``feed_forward`` true by the vectorised evaluator, false by neat-python's
+    ``RecurrentNetwork``. A file without the key (written before it was logged) is taken as
+    recurrent: the NEAT runs on episodic tasks before it were the pole experiment's, which
+    are recurrent."""
+    genome, params = genome_from_dict(data)
+    feed_forward = data.get("feed_forward", False)
+    if not isinstance(feed_forward, bool):
+        raise _invalid(f"feed_forward must be true or false, got {feed_forward!r}")
+    config = neat_config(dataclasses.replace(params, feed_forward=feed_forward))
+    start, inputs = np.zeros((1, 0)), np.zeros((1, 1, params.num_inputs))
+    policy: FeedForwardPolicy | RecurrentPolicy
+    try:  # the first step builds the network: a broken graph fails here, not mid-episode
+        if feed_forward:
+            forward = FeedForwardPolicy([genome], config)
+            forward.step(forward.start(start), inputs)
+            policy = forward
+        else:
+            recurrent = RecurrentPolicy([genome], config)
+            recurrent.step(recurrent.start(start), inputs)
+            policy = recurrent
+    except (KeyError, ValueError, RecursionError) as error:
+        raise _invalid(f"the network cannot be built: {error}") from None
+    nodes, enabled = genome.size()
+    return LoadedPolicy(
+        kind="NEAT genome",
+        policy=policy,
+        weights=np.zeros(0),
+        n_inputs=params.num_inputs,
+        n_outputs=params.num_outputs,
+        size=nodes + enabled,
+    )
+
+
 #: This format, as ``eant2.controllers`` finds it (entry point ``eant2.controller_formats: neat``).
 FORMAT = Format(
     "NEAT genome",
     ("nodes", "connections"),
     "baselines.neat.load:load_controller",
     exporter="baselines.neat.export:genome_to_onnx",
+    policy="baselines.neat.load:load_policy",
 )
