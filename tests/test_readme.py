@@ -46,7 +46,7 @@ def test_every_python_m_command_of_the_readme_is_run_as_a_subprocess() -> None:
 def test_every_make_target_of_the_readme_is_a_phony_target() -> None:
     makefile = (ROOT / "Makefile").read_text()
     phony = set(re.search(r"^\.PHONY: (.*)$", makefile, re.M).group(1).split())  # type: ignore[union-attr]
-    named = set(re.findall(r"^make ([a-z-]+)", README, re.M))
+    named = set(re.findall(r"^make ([a-z_-]+)", README, re.M))
     assert {"reproduce", "test", "lock", "test-latest"} <= named
     assert named <= phony, f"README names make targets the Makefile lacks: {named - phony}"
 

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import json
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
@@ -15,6 +17,14 @@ from pipeline_toy import run_module
 from stores import empty_store
 
 pytestmark = [pytest.mark.timeout(900), pytest.mark.slow]
+
+
+def _export(cwd: Path, out: Path) -> subprocess.CompletedProcess[str]:
+    """``python -m pipelines.report.servo_loop --out OUT`` in ``cwd``, as a user types it."""
+    argv = [sys.executable, "-m", "pipelines.report.servo_loop", "--out", str(out)]
+    return subprocess.run(argv, cwd=cwd, capture_output=True, text=True, timeout=600)
+
+
 SMALL = (
     "algorithm.generations=1",
     "algorithm.population_size=2",
@@ -37,7 +47,7 @@ def test_runs_and_genomes_are_kept_and_the_page_rebuilds_without_the_store(
         )
         assert result.returncode == 0, result.stderr[-3000:]
     out = tmp_path / "reference"
-    made = run_module(tmp_path, "pipelines.report.servo_loop", "--out", str(out))
+    made = _export(tmp_path, out)
     assert made.returncode == 0, made.stderr[-3000:]
 
     runs = pd.read_csv(out / "runs.csv")
@@ -64,7 +74,7 @@ def test_runs_and_genomes_are_kept_and_the_page_rebuilds_without_the_store(
     (tmp_path / "mlflow.db").unlink()  # another machine: the committed files alone
     shutil.rmtree(tmp_path / "cache")
     before = closed.copy()
-    again = run_module(tmp_path, "pipelines.report.servo_loop", "--out", str(out))
+    again = _export(tmp_path, out)
     assert again.returncode == 0, again.stderr[-3000:]
     pd.testing.assert_frame_equal(pd.read_csv(out / "closed_loop.csv"), before)
     assert "store not read" in (out / "servo_loop.md").read_text()
@@ -72,7 +82,7 @@ def test_runs_and_genomes_are_kept_and_the_page_rebuilds_without_the_store(
 
 def test_a_corrupt_index_or_no_store_ends_with_one_line(tmp_path: Path) -> None:
     out = tmp_path / "reference"
-    none = run_module(tmp_path, "pipelines.report.servo_loop", "--out", str(out))
+    none = _export(tmp_path, out)
     assert none.returncode == 1
     (line,) = none.stderr.strip().splitlines()
     assert line.startswith("servo_loop: ") and "no MLflow store" in line, line
@@ -82,7 +92,7 @@ def test_a_corrupt_index_or_no_store_ends_with_one_line(tmp_path: Path) -> None:
         "evaluations,wall_time_s,run_id,git_commit\n"
     )
     (out / "genomes.csv").write_text("not,an\nindex\n\n\x00")
-    bad = run_module(tmp_path, "pipelines.report.servo_loop", "--out", str(out))
+    bad = _export(tmp_path, out)
     assert bad.returncode == 1
     (line,) = bad.stderr.strip().splitlines()
     assert line.startswith("servo_loop: ") and "genomes.csv" in line, line
