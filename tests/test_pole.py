@@ -213,3 +213,42 @@ def test_fused_kernel_equals_the_protocols_step_loop(variant: str, roles: tuple[
     for c, e in zip(*np.nonzero(steps >= 50), strict=True):
         window = wiggle[steps[c, e] - 50 : steps[c, e], c, e].sum()
         np.testing.assert_allclose(wiggles[c, e], window, rtol=1e-9)
+
+
+class _FixedCandidates:
+    """Candidates fixed when the policy is made, as NEAT's genomes are: the weights ``W`` of a
+    ``Network`` behind the plain ``Policy`` protocol (the generic step loop, not the fused
+    kernel); ``start`` takes only as many rows as it holds."""
+
+    def __init__(self, network: object, W: np.ndarray) -> None:
+        self.network, self.W = network, W
+
+    def start(self, W: np.ndarray) -> object:
+        if len(W) != len(self.W):
+            raise ValueError(f"start: {len(W)} weight rows for {len(self.W)} candidates")
+        return self.network.start(self.W)  # type: ignore[attr-defined]
+
+    def step(self, state: object, X: np.ndarray) -> tuple[object, np.ndarray]:
+        return self.network.step(state, X)  # type: ignore[attr-defined]
+
+
+@pytest.mark.slow
+def test_the_success_test_runs_on_the_candidates_that_earned_it_for_any_policy() -> None:
+    """Without velocities only the candidates that balance the 1,000 damping steps take the
+    100,000-step test, in one batch; a policy whose candidates are fixed at its start (NEAT's
+    genomes) runs them as a subset of itself, and scores what the fused kernel scores."""
+    from pathlib import Path
+
+    from eant2.genome import Genome, read_json
+
+    kept = Path(__file__).resolve().parents[1] / "reports/reference/pole/genomes"
+    genome = Genome.from_dict(read_json(kept / "fixed_cmaes-double_pole_no_velocities-seed0.json"))
+    task = load_task(dataset="double_pole_no_velocities")
+    net = compile(genome)
+    w = genome.weights
+    W = np.stack([np.zeros_like(w), w, w * 1.02, w * 0.3])  # fails, solves, and two others
+    fused = task.rollout(net, W)
+    generic = task.rollout(_FixedCandidates(net, W), np.zeros((len(W), 0)))
+    assert fused.solved[1] and not fused.solved[0]
+    np.testing.assert_array_equal(generic.solved, fused.solved)
+    np.testing.assert_allclose(generic.fitness, fused.fitness, rtol=1e-9)

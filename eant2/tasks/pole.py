@@ -182,10 +182,12 @@ class PoleBalancing:
         steps, wiggles = self.episodes(network, W, start, DAMPING_STEPS, DAMPING_WINDOW)
         fitness = damping_fitness(steps[:, 0], wiggles[:, 0])
         solved = np.zeros(lam, dtype=np.bool_)
-        steps = steps[:, 0]
-        for i in np.flatnonzero(steps == DAMPING_STEPS):
-            if self.balanced(network, W[i : i + 1])[0] == BALANCE_STEPS:
-                solved[i] = self.generalisation(network, W[i]) >= GENERALISATION_PASS
+        tested = np.flatnonzero(steps[:, 0] == DAMPING_STEPS)
+        if tested.size:  # the success test, in one batch of the candidates that earned it
+            long = tested[self.balanced(*_candidates(network, W, tested)) == BALANCE_STEPS]
+            for i in long:
+                one, weights = _candidates(network, W, np.array([i]))
+                solved[i] = self.generalisation(one, weights[0]) >= GENERALISATION_PASS
         return Rollout(fitness, solved)
 
     def replay(self, network: Policy | Network, weights: FloatArray) -> dict[str, float]:
@@ -205,6 +207,33 @@ class PoleBalancing:
                 and report["generalisation"] >= GENERALISATION_PASS
             )
         return report
+
+
+@dataclasses.dataclass(frozen=True)
+class _Subset:
+    """Candidates ``keep`` of a ``Policy`` whose candidates are fixed at its start (NEAT's
+    genomes, one per row of ``W``), as a ``Policy`` of their own: started on all of ``W``,
+    then its state narrowed to ``keep`` (``take``)."""
+
+    policy: Policy
+    W: FloatArray
+    keep: NDArray[np.intp]
+
+    def start(self, W: FloatArray) -> object:
+        return self.policy.start(self.W).take(self.keep)
+
+    def step(self, state: object, X: FloatArray) -> tuple[object, FloatArray]:
+        return self.policy.step(state, X)
+
+
+def _candidates(
+    network: Policy | Network, W: FloatArray, keep: NDArray[np.intp]
+) -> tuple[Policy | Network, FloatArray]:
+    """``(network, weights)`` that run only candidates ``keep`` of ``W``: the rows alone for a
+    ``Network``, a ``_Subset`` for any other ``Policy``."""
+    if isinstance(network, Network):
+        return network, W[keep]
+    return _Subset(network, W, keep), W[keep]
 
 
 def damping_fitness(steps: NDArray[np.int64], wiggles: FloatArray) -> FloatArray:
