@@ -114,3 +114,53 @@ def test_a_saved_genome_replays_as_its_run_ran_it(tmp_path: Path) -> None:
     path.write_text(json.dumps(data | {"feed_forward": "yes"}))
     with pytest.raises(ValueError, match=r"neat_genome.json.*feed_forward must be true or false"):
         controllers.load_policy(path)
+
+
+def _grown_recurrent(seed: int = 4) -> tuple[list[Any], Any]:
+    """Recurrent genomes bred by the NEAT baseline (neat-python's reproduction and mutation:
+    self-loops, cycles, hidden nodes, disabled links), given mixed activations, biases and
+    responses."""
+    params = NEATParams(
+        num_inputs=3,
+        num_outputs=1,
+        feed_forward=False,
+        pop_size=24,
+        conn_add_prob=0.6,
+        node_add_prob=0.4,
+        enabled_mutate_rate=0.1,
+    )
+    algorithm = NEAT(params)
+    task = load_task(dataset="double_pole_no_velocities")
+    state = algorithm.init(task, np.random.default_rng(seed))
+    for _ in range(12):
+        state, _ = algorithm.step(state)
+    rng = np.random.default_rng(seed)
+    genomes = copy.deepcopy(list(state.population.values()))
+    for genome in genomes:
+        for node in genome.nodes.values():
+            node.activation = str(rng.choice(["tanh", "sigmoid", "identity", "relu", "sin"]))
+            node.bias, node.response = rng.normal(), rng.normal()
+    return genomes, neat_config(params)
+
+
+def test_the_population_step_equals_recurrent_network_activate_bit_for_bit() -> None:
+    genomes, config = _grown_recurrent()
+    cyclic = sum(any(i == o or i >= 0 for i, o in g.connections) for g in genomes)
+    assert cyclic >= 12  # node-to-node links: the recurrent state matters
+    lam, episodes, steps = len(genomes), 3, 40
+    X = np.random.default_rng(0).normal(size=(steps, lam, episodes, 3))
+    policy = RecurrentPolicy(genomes, config)
+    state = policy.start(np.zeros((lam, 0)))
+    assert state.compiled is not None
+    networks = [
+        [neat.nn.RecurrentNetwork.create(g, config) for _ in range(episodes)] for g in genomes
+    ]
+    keep = np.arange(lam)
+    for t in range(steps):
+        if t == 20:  # candidates leave mid-episode, as ended episodes do
+            keep = keep[::2]
+            state = state.take(np.arange(0, len(state.genomes), 2))
+        state, out = policy.step(state, X[t, keep])
+        for row, c in enumerate(keep):
+            for e in range(episodes):
+                assert out[row, e].tolist() == networks[c][e].activate(X[t, c, e].tolist())

@@ -13,7 +13,10 @@ velocities, and must agree on the steps balanced:
   neat-python's example steps its simulation (one network, one step, one Python call at a time).
 
 Figures: microseconds per candidate-step of each, process CPU time, best of ``REPEATS``, and
-``speedup_vs_plain`` (plain over fused; the goal is at least 100).
+``speedup_vs_plain`` (plain over fused; the goal is at least 100). ``neat_recurrent``: one step
+of a NEAT population (recurrent genomes grown by the baseline) by ``RecurrentPolicy``'s arrays
+against neat-python's ``RecurrentNetwork.activate`` per candidate, interleaved, microseconds per
+population step and their ratio; outputs equal bit for bit.
 """
 
 from __future__ import annotations
@@ -104,6 +107,59 @@ def _cpu(call: Any) -> tuple[float, Any]:
     return best, value
 
 
+def neat_recurrent(quick: bool = False) -> dict[str, Any]:
+    """``neat_recurrent`` of the module docstring."""
+    from baselines.neat import NEAT, NEATParams
+    from baselines.neat.config import neat_config
+    from baselines.neat.recurrent import RecurrentPolicy, RecurrentState
+
+    size = 30 if quick else 150
+    params = NEATParams(
+        num_inputs=6,
+        num_outputs=1,
+        feed_forward=False,
+        pop_size=size,
+        conn_add_prob=0.3,
+        node_add_prob=0.2,
+    )
+    algorithm = NEAT(params)
+    state = algorithm.init(load_task(dataset="double_pole"), np.random.default_rng(0))
+    for _ in range(3 if quick else 10):
+        state, _ = algorithm.step(state)
+    genomes, config = list(state.population.values()), neat_config(params)
+    X = np.random.default_rng(2).normal(size=(len(genomes), 1, 6))
+    steps = 20 if quick else 200
+    policy = RecurrentPolicy(genomes, config)
+
+    def vector() -> np.ndarray:
+        run, out = policy.start(np.zeros((len(genomes), 0))), np.empty(0)
+        for _ in range(steps):
+            run, out = policy.step(run, X)
+        return out
+
+    def objects() -> np.ndarray:  # neat-python's networks: the policy's path without arrays
+        run, out = RecurrentState(tuple(genomes)), np.empty(0)
+        for _ in range(steps):
+            run, out = policy.step(run, X)
+        return out
+
+    times: dict[str, float] = {"vector": math.inf, "neat_python": math.inf}
+    outputs = {}
+    for _ in range(REPEATS):  # interleaved: the two share the machine's load
+        for name, call in (("vector", vector), ("neat_python", objects)):
+            start = time.process_time()
+            outputs[name] = call()
+            times[name] = min(times[name], time.process_time() - start)
+    assert np.array_equal(outputs["vector"], outputs["neat_python"]), "disagree"
+    return {
+        "population": len(genomes),
+        "steps": steps,
+        "vector_us_per_population_step": 1e6 * times["vector"] / steps,
+        "neat_python_us_per_population_step": 1e6 * times["neat_python"] / steps,
+        "speedup": times["neat_python"] / times["vector"],
+    }
+
+
 def run(quick: bool = False) -> dict[str, Any]:
     task = load_task(dataset="double_pole")
     genome = add_recurrent(minimal(6, 1), np.random.default_rng(0))
@@ -132,4 +188,5 @@ def run(quick: bool = False) -> dict[str, Any]:
         **{f"{k}_us_per_candidate_step": 1e6 * v for k, v in per.items()},
         "speedup_vs_plain": per["plain"] / per["fused"],
         "speedup_vs_protocol": per["protocol"] / per["fused"],
+        "neat_recurrent": neat_recurrent(quick),
     }
