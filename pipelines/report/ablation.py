@@ -177,9 +177,14 @@ def findings(table: pd.DataFrame, factors: Sequence[str] = ()) -> str:
     if not toward.empty:
         parts.append(f"Toward the published value: {named(toward)}.")
     else:
+        which = (
+            "The one EANT2 factor with finished runs does not move"
+            if len(eant2) == 1
+            else f"None of the {len(eant2)} EANT2 factors with finished runs moves"
+        )
         parts.append(
-            f"None of the {len(eant2)} EANT2 factors with finished runs moves generation "
-            f"{GENERATION} toward the published value by more than {SCREEN} at p < 0.05."
+            f"{which} generation {GENERATION} toward the published value by more than "
+            f"{SCREEN} at p < 0.05."
         )
     if not away.empty:
         parts.append(f"Away from it: {named(away)}.")
