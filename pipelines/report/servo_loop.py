@@ -32,6 +32,7 @@ import pandas as pd
 
 from pipelines import records
 from pipelines.report import beyond_data, servo_page
+from pipelines.report.ablation import store_rows
 from pipelines.report.beyond_data import STEPS, Beyond, Controller
 from pipelines.report.data import ReportError, Selection, load_experiment, open_client
 from pipelines.report.summary import label, method_of, order
@@ -200,8 +201,6 @@ def _store(options: argparse.Namespace, out: Path, record: Path) -> list[str]:
         if not record.exists():
             raise
         return [f"store not read ({error}); rebuilt from {out} alone"]
-    from pipelines.report.ablation import store_rows
-
     records.write(record, records.merge(records.read(record), store_rows(data.runs, data.history)))
     found, notes = beyond_data.read_controllers(client, data.runs)
     export_controllers(found, out)
