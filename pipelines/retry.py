@@ -59,6 +59,7 @@ _CONNECTION = (
     ConnectionError,
     TimeoutError,
     requests.exceptions.ConnectionError,
+    requests.exceptions.ChunkedEncodingError,  # the server died mid-answer (IncompleteRead)
     requests.exceptions.Timeout,
     requests.exceptions.RetryError,
 )

@@ -108,6 +108,10 @@ TRANSIENT: dict[str, Callable[[Path], BaseException]] = {
         MlflowException("API request to http://mlflow:5000 failed with exception ..."),
         requests.exceptions.ConnectionError("Connection refused"),
     ),
+    "a response cut off by a server that died": lambda _: _raised_from(
+        MlflowException("API request to http://mlflow:5000 failed with exception ..."),
+        requests.exceptions.ChunkedEncodingError("Connection broken: IncompleteRead(0 bytes read)"),
+    ),
 }
 
 NOT_TRANSIENT: dict[str, BaseException] = {
