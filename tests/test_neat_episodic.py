@@ -164,3 +164,57 @@ def test_the_population_step_equals_recurrent_network_activate_bit_for_bit() -> 
         for row, c in enumerate(keep):
             for e in range(episodes):
                 assert out[row, e].tolist() == networks[c][e].activate(X[t, c, e].tolist())
+
+
+def _both_paths(task: Any, policy: Any, W: np.ndarray, starts: np.ndarray, steps: int) -> Any:
+    """Pole episodes of ``policy`` in the fused kernel and step by step (``run_episodes``)."""
+    fused = task.episodes(policy, W, starts, steps, window=100)
+    stepped = task._protocol_episodes(policy, W, starts, steps, window=100)
+    return fused, stepped
+
+
+def test_pole_episodes_of_neat_genomes_run_fused_as_they_run_step_by_step() -> None:
+    from eant2.tasks.pole import _Subset, generalisation_starts
+    from eant2.tasks.pole_kernel import DELAY_ACTIVATIONS
+
+    genomes, config = _grown_recurrent()
+    names = sorted(DELAY_ACTIVATIONS)  # every activation the kernel has, on some node
+    for i, node in enumerate(n for g in genomes for n in g.nodes.values()):
+        node.activation = names[i % len(names)]
+    task = load_task(dataset="double_pole_no_velocities")
+    policy, W = RecurrentPolicy(genomes, config), np.zeros((len(genomes), 0))
+    assert policy.delay_networks(W) is not None  # the fused path is the one taken
+    starts = generalisation_starts(2)[::25]
+    (steps, wiggles), (steps_ref, wiggles_ref) = _both_paths(task, policy, W, starts, 300)
+    assert np.array_equal(steps, steps_ref) and steps.max() > 1
+    np.testing.assert_allclose(wiggles, wiggles_ref, rtol=0, atol=1e-12)
+    keep = np.array([1, 4, 5])  # the success test's subset runs fused too
+    subset = _Subset(policy, W, keep)
+    assert subset.delay_networks(W[keep]) is not None
+    part = task.episodes(subset, W[keep], starts, 300, window=100)
+    assert np.array_equal(part[0], steps[keep]) and np.array_equal(part[1], wiggles[keep])
+
+
+def test_a_kept_neat_solution_balances_as_long_fused_as_step_by_step() -> None:
+    from baselines.neat.load import load_policy
+
+    kept = sorted(Path("reports/reference/pole/genomes").glob("neat-double_pole-seed*.json"))
+    loaded = load_policy(json.loads(kept[0].read_text()))
+    task = load_task(dataset="double_pole")
+    starts = np.array([task.standard_start(), task.standard_start() * -0.5])
+    W = np.zeros((1, 0))
+    (steps, wiggles), (steps_ref, wiggles_ref) = _both_paths(task, loaded.policy, W, starts, 3_000)
+    assert steps[0, 0] == 3_000 and np.array_equal(steps, steps_ref)
+    np.testing.assert_allclose(wiggles, wiggles_ref, rtol=0, atol=1e-12)
+    assert task.balanced(loaded.policy, W)[0] == 100_000  # the run's success, fused
+
+
+def test_an_activation_the_kernel_lacks_runs_step_by_step() -> None:
+    genomes, config = _grown_recurrent()
+    genomes[0].nodes[config.genome_config.output_keys[0]].activation = "cube"
+    task = load_task(dataset="double_pole_no_velocities")
+    policy, W = RecurrentPolicy(genomes, config), np.zeros((len(genomes), 0))
+    assert policy.delay_networks(W) is None
+    starts = task.standard_start()[None]
+    got = task.episodes(policy, W, starts, 200)[0]
+    assert np.array_equal(got, task._protocol_episodes(policy, W, starts, 200, 0)[0])

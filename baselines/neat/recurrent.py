@@ -10,7 +10,8 @@ index and weight arrays. A node's sum is accumulated link by link in ``create``'
 activation is neat-python's own function, so each output equals ``RecurrentNetwork.activate``
 bit for bit (tests). A population with a node of another aggregation than ``sum`` is run by
 neat-python's objects, one per candidate and episode. The weights ``W`` the protocol passes are
-unused: a genome carries its own.
+unused: a genome carries its own. The same arrays are the pole kernel's ``DelayNetworks``
+(``delay_networks``), so pole episodes run compiled, network and physics in one loop.
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ import neat
 import numpy as np
 from neat.graphs import required_for_output
 from numpy.typing import NDArray
+
+from eant2.tasks.pole_kernel import DELAY_ACTIVATIONS, NOT_EVALUATED, DelayNetworks
 
 FloatArray = NDArray[np.float64]
 
@@ -48,6 +51,7 @@ class Compiled:
     activations: tuple[tuple[Callable[[float], float], NDArray[np.bool_]], ...]
     outputs: NDArray[np.intp]
     n_inputs: int
+    activation_names: tuple[str, ...] = ()
 
     @property
     def n_columns(self) -> int:
@@ -62,6 +66,25 @@ class Compiled:
             response=self.response[keep],
             evaluated=self.evaluated[keep],
             activations=tuple((f, mask[keep]) for f, mask in self.activations),
+        )
+
+    def delay_networks(self) -> DelayNetworks | None:
+        """The same networks as the pole kernel's ``DelayNetworks`` (the force: output 0);
+        None if an activation is not one the kernel has."""
+        if any(name not in DELAY_ACTIVATIONS for name in self.activation_names):
+            return None
+        codes = np.full(self.evaluated.shape, NOT_EVALUATED, dtype=np.int64)
+        for name, (_, mask) in zip(self.activation_names, self.activations, strict=True):
+            codes[mask] = DELAY_ACTIVATIONS[name]
+        sources = self.sources.astype(np.int64)
+        return DelayNetworks(
+            sources,
+            self.weights,
+            self.bias,
+            self.response,
+            codes,
+            self.n_inputs,
+            int(self.outputs[0]),
         )
 
     def step(self, values: FloatArray, X: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -135,7 +158,9 @@ def compile_population(genomes: Sequence[Any], config: Any) -> Compiled | None:
         (genome_config.activation_defs.get(name), mask) for name, mask in masks.items()
     )
     outputs = np.arange(len(output_keys), dtype=np.intp)
-    return Compiled(sources, weights, bias, response, evaluated, activations, outputs, n_in)
+    return Compiled(
+        sources, weights, bias, response, evaluated, activations, outputs, n_in, tuple(masks)
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -170,6 +195,11 @@ class RecurrentPolicy:
         if len(W) != len(self.genomes):
             raise ValueError(f"start: {len(W)} weight rows for {len(self.genomes)} genomes")
         return RecurrentState(tuple(self.genomes), compile_population(self.genomes, self.config))
+
+    def delay_networks(self, W: FloatArray) -> DelayNetworks | None:
+        """The genomes as the pole kernel's ``DelayNetworks`` (None: run them step by step)."""
+        compiled = self.start(W).compiled
+        return None if compiled is None else compiled.delay_networks()
 
     def step(self, state: RecurrentState, X: FloatArray) -> tuple[RecurrentState, FloatArray]:
         """Outputs ``(lam, E, n_out)`` of each candidate's networks on ``X (lam, E, n_in)``."""

@@ -21,7 +21,12 @@ from eant2.episodic import Policy, Rollout, run_episodes
 from eant2.network import Network
 from eant2.protocol import FloatArray
 from eant2.tasks.cartpole import CART_FRICTION, MAX_FORCE, POLE_FRICTION, integrate, pole_arrays
-from eant2.tasks.pole_kernel import fused_episodes
+from eant2.tasks.pole_kernel import (
+    DelayNetworks,
+    DelayPolicy,
+    fused_delay_episodes,
+    fused_episodes,
+)
 
 __all__ = ["VARIANTS", "PoleBalancing", "generalisation_starts", "load_task"]
 
@@ -136,14 +141,21 @@ class PoleBalancing:
         window: int = 0,
     ) -> tuple[NDArray[np.int64], FloatArray]:
         """Steps balanced and sums of |x| + |x'| + |th_1| + |th_1'| over the last ``window``
-        of them ``(lam, E)`` from ``starts (E, d)``: a ``Network`` in the fused kernel
-        (``eant2.tasks.pole_kernel``), any other ``Policy`` in ``run_episodes``."""
-        if not isinstance(network, Network):
-            return self._protocol_episodes(network, W, starts, steps, window)
+        of them ``(lam, E)`` from ``starts (E, d)``: a ``Network`` or a ``DelayPolicy`` in the
+        fused kernel (``eant2.tasks.pole_kernel``), any other ``Policy`` in ``run_episodes``."""
         columns, scales = self.inputs()
         poles = np.stack(pole_arrays(self.n_poles))
         friction = np.array([CART_FRICTION, POLE_FRICTION])
-        return fused_episodes(network, W, starts, columns, scales, poles, friction, steps, window)
+        if isinstance(network, Network):
+            return fused_episodes(
+                network, W, starts, columns, scales, poles, friction, steps, window
+            )
+        delay = network.delay_networks(W) if isinstance(network, DelayPolicy) else None
+        if delay is not None:
+            return fused_delay_episodes(
+                delay, starts, columns, scales, poles, friction, steps, window
+            )
+        return self._protocol_episodes(network, W, starts, steps, window)
 
     def _protocol_episodes(
         self, network: Policy, W: FloatArray, starts: FloatArray, steps: int, window: int
@@ -224,6 +236,12 @@ class _Subset:
 
     def step(self, state: object, X: FloatArray) -> tuple[object, FloatArray]:
         return self.policy.step(state, X)
+
+    def delay_networks(self, W: FloatArray) -> DelayNetworks | None:
+        if not isinstance(self.policy, DelayPolicy):
+            return None
+        networks = self.policy.delay_networks(self.W)
+        return None if networks is None else networks.take(self.keep)
 
 
 def _candidates(

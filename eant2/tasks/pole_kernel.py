@@ -7,12 +7,17 @@ network step on the compiled structure's ``rows`` (``eant2.network.Network.rows`
 ``Network._step`` evaluates them: input and recurrent sums, levels of nonlinear neurons, identity
 rows), the force, ``eant2.tasks.cartpole.advance``'s Runge-Kutta steps and failure test, and
 the damping fitness's window of wiggles. It equals ``run_episodes`` up to the order of floating
-point sums (tests). Episodes run one after another, no threads; ``cache=True``.
+point sums (tests). ``delay_episodes`` does the same for ``DelayNetworks``, the form of
+neat-python's ``RecurrentNetwork`` (a ``DelayPolicy`` gives its candidates in it), so that NEAT's
+100,000-step success tests cost what EANT2's do. Episodes run one after another, no threads;
+``cache=True``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numba import njit
@@ -104,6 +109,34 @@ def _network_step(
 
 
 @njit(cache=True, fastmath=False)
+def _advance(
+    s: FloatArray, out: float, poles: FloatArray, friction: FloatArray, work: FloatArray
+) -> bool:
+    """One control step of ``s`` in place under the network output ``out`` (NaN: no force),
+    as ``eant2.tasks.cartpole.advance``; False when the cart or a pole left its limits."""
+    if out != out:
+        out = 0.0
+    force = MAX_FORCE * min(max(out, -1.0), 1.0)
+    for _ in range(SUBSTEPS):
+        _rk4(s, force, poles, friction, work)
+    ok = abs(s[0]) <= TRACK_LIMIT
+    for i in range(poles.shape[1]):
+        ok = ok and abs(s[2 + 2 * i]) <= ANGLE_LIMIT
+    return ok
+
+
+@njit(cache=True, fastmath=False)
+def _window_total(ring: FloatArray, t: int, window: int) -> float:
+    """The sum of the last ``window`` wiggles of an episode that balanced ``t`` steps (0 with
+    fewer)."""
+    total = 0.0
+    if window > 0 and t >= window:
+        for k in range(t - window, t):
+            total += ring[k % window]
+    return total
+
+
+@njit(cache=True, fastmath=False)
 def episodes(
     rows: FloatArray,
     structure: NDArray[np.int64],
@@ -126,7 +159,7 @@ def episodes(
     |x| + |x'| + |th_1| + |th_1'| over the last ``window`` balanced steps (0 with fewer)."""
     lam, nh = rows.shape[0], rows.shape[1]
     n_episodes, d = starts.shape[0], starts.shape[1]
-    n_in, n_poles = columns.shape[0], poles.shape[1]
+    n_in = columns.shape[0]
     s = np.empty(d)
     x = np.empty(n_in)
     values = np.empty(nh)
@@ -154,25 +187,13 @@ def episodes(
                     values,
                     pre,
                 )
-                if out != out:
-                    out = 0.0
-                force = MAX_FORCE * min(max(out, -1.0), 1.0)
-                for _ in range(SUBSTEPS):
-                    _rk4(s, force, poles, friction, work)
-                ok = abs(s[0]) <= TRACK_LIMIT
-                for i in range(n_poles):
-                    ok = ok and abs(s[2 + 2 * i]) <= ANGLE_LIMIT
-                if not ok:
+                if not _advance(s, out, poles, friction, work):
                     break
                 if window > 0:
                     ring[t % window] = abs(s[0]) + abs(s[1]) + abs(s[2]) + abs(s[3])
                 t += 1
             steps[c, e] = t
-            total = 0.0
-            if window > 0 and t >= window:
-                for k in range(t - window, t):
-                    total += ring[k % window]
-            wiggles[c, e] = total
+            wiggles[c, e] = _window_total(ring, t, window)
 
 
 def fused_episodes(
@@ -214,6 +235,180 @@ def fused_episodes(
         network.recurrent_rows.astype(np.int64),
         network.root_index.astype(np.int64),
         np.ascontiguousarray(weights[:, network.root_gene]),
+        np.ascontiguousarray(starts, dtype=np.float64),
+        columns.astype(np.int64),
+        np.asarray(scales, dtype=np.float64),
+        poles,
+        friction,
+        max_steps,
+        window,
+        steps,
+        wiggles,
+    )
+    return steps, wiggles
+
+
+# -- delay networks ---------------------------------------------------------------------------
+
+#: The activations a ``DelayNetworks`` node may have, as the kernel's codes; the formulas are
+#: neat-python's (``neat/activations.py``: the same slopes and clamps, e.g. tanh(2.5 z)).
+DELAY_ACTIVATIONS = {
+    "identity": 0,
+    "tanh": 1,
+    "sigmoid": 2,
+    "relu": 3,
+    "clamped": 4,
+    "sin": 5,
+    "gauss": 6,
+    "abs": 7,
+}
+#: ``DelayNetworks.activation`` of a node that is not evaluated (it stays 0)
+NOT_EVALUATED = -1
+
+
+@dataclasses.dataclass(frozen=True)
+class DelayNetworks:
+    """Networks ``(lam,)`` in which every node reads its sources' values of the previous step
+    and the inputs' current values, as neat-python's ``RecurrentNetwork`` does, padded into
+    arrays. A step reads the columns ``inputs (n_in) | node slots (n_slots) | 0``: slot ``s``
+    of candidate ``c`` becomes ``phi(bias + response * sum_j weights[c, s, j] *
+    column[sources[c, s, j]])``, the links summed in order, ``phi`` the slot's
+    ``activation`` code (``DELAY_ACTIVATIONS``; ``NOT_EVALUATED``: it stays 0). The force is
+    slot ``output``'s value."""
+
+    sources: NDArray[np.int64]
+    weights: FloatArray
+    bias: FloatArray
+    response: FloatArray
+    activation: NDArray[np.int64]
+    n_inputs: int
+    output: int = 0
+
+    def take(self, keep: NDArray[np.intp]) -> DelayNetworks:
+        return dataclasses.replace(
+            self,
+            sources=self.sources[keep],
+            weights=self.weights[keep],
+            bias=self.bias[keep],
+            response=self.response[keep],
+            activation=self.activation[keep],
+        )
+
+
+@runtime_checkable
+class DelayPolicy(Protocol):
+    """A ``Policy`` whose candidates for weights ``W`` can run as ``DelayNetworks`` (None
+    when one of them cannot, e.g. an activation outside ``DELAY_ACTIVATIONS``)."""
+
+    def delay_networks(self, W: FloatArray) -> DelayNetworks | None: ...
+
+
+@njit(cache=True, fastmath=False)
+def _clamp(z: float, low: float, high: float) -> float:
+    """Python's ``max(low, min(high, z))``, NaN included (it becomes ``high``)."""
+    z = high if not z < high else z
+    return low if low > z else z
+
+
+@njit(cache=True, fastmath=False)
+def _delay_phi(code: int, z: float) -> float:
+    """neat-python's activation ``code`` (``DELAY_ACTIVATIONS``) of ``z``."""
+    if code == 1:
+        return math.tanh(_clamp(2.5 * z, -60.0, 60.0))
+    if code == 2:
+        return 1.0 / (1.0 + math.exp(-_clamp(5.0 * z, -60.0, 60.0)))
+    if code == 3:
+        return z if z > 0.0 else 0.0
+    if code == 4:
+        return _clamp(z, -1.0, 1.0)
+    if code == 5:
+        return math.sin(_clamp(5.0 * z, -60.0, 60.0))
+    if code == 6:
+        g = _clamp(z, -3.4, 3.4)
+        return math.exp(-5.0 * g**2)
+    if code == 7:
+        return abs(z)
+    return z
+
+
+@njit(cache=True, fastmath=False)
+def delay_episodes(
+    sources: NDArray[np.int64],
+    weights: FloatArray,
+    bias: FloatArray,
+    response: FloatArray,
+    activation: NDArray[np.int64],
+    output: int,
+    starts: FloatArray,
+    columns: NDArray[np.int64],
+    scales: FloatArray,
+    poles: FloatArray,
+    friction: FloatArray,
+    max_steps: int,
+    window: int,
+    steps: NDArray[np.int64],
+    wiggles: FloatArray,
+) -> None:
+    """``episodes`` for ``DelayNetworks`` (its fields, ``(lam, n_slots, ...)``)."""
+    lam, n_slots, n_links = sources.shape[0], sources.shape[1], sources.shape[2]
+    n_episodes, d = starts.shape[0], starts.shape[1]
+    n_in = columns.shape[0]
+    s = np.empty(d)
+    previous = np.zeros(n_in + n_slots + 1)
+    current = np.zeros(n_in + n_slots + 1)
+    ring = np.zeros(max(window, 1))
+    work = np.empty((5, d))
+    for c in range(lam):
+        for e in range(n_episodes):
+            s[:] = starts[e]
+            previous[:] = 0.0
+            t = 0
+            while t < max_steps:
+                for j in range(n_in):
+                    previous[j] = s[columns[j]] / scales[j]
+                    current[j] = previous[j]
+                for r in range(n_slots):
+                    code = activation[c, r]
+                    if code == NOT_EVALUATED:
+                        current[n_in + r] = 0.0
+                        continue
+                    total = 0.0
+                    for j in range(n_links):
+                        total += previous[sources[c, r, j]] * weights[c, r, j]
+                    current[n_in + r] = _delay_phi(code, bias[c, r] + response[c, r] * total)
+                previous, current = current, previous
+                if not _advance(s, previous[n_in + output], poles, friction, work):
+                    break
+                if window > 0:
+                    ring[t % window] = abs(s[0]) + abs(s[1]) + abs(s[2]) + abs(s[3])
+                t += 1
+            steps[c, e] = t
+            wiggles[c, e] = _window_total(ring, t, window)
+
+
+def fused_delay_episodes(
+    networks: DelayNetworks,
+    starts: FloatArray,
+    columns: NDArray[np.int64],
+    scales: FloatArray,
+    poles: FloatArray,
+    friction: FloatArray,
+    max_steps: int,
+    window: int = 0,
+) -> tuple[NDArray[np.int64], FloatArray]:
+    """``fused_episodes`` for ``DelayNetworks``: ``(steps (lam, E), wiggles (lam, E))``."""
+    if networks.n_inputs != len(columns):
+        raise ValueError(f"networks read {networks.n_inputs} inputs, the task gives {len(columns)}")
+    lam, n_episodes = len(networks.sources), len(starts)
+    steps = np.zeros((lam, n_episodes), dtype=np.int64)
+    wiggles = np.zeros((lam, n_episodes))
+    delay_episodes(
+        np.ascontiguousarray(networks.sources, dtype=np.int64),
+        np.ascontiguousarray(networks.weights, dtype=np.float64),
+        np.ascontiguousarray(networks.bias, dtype=np.float64),
+        np.ascontiguousarray(networks.response, dtype=np.float64),
+        np.ascontiguousarray(networks.activation, dtype=np.int64),
+        networks.output,
         np.ascontiguousarray(starts, dtype=np.float64),
         columns.astype(np.int64),
         np.asarray(scales, dtype=np.float64),

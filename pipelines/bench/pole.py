@@ -16,13 +16,19 @@ Figures: microseconds per candidate-step of each, process CPU time, best of ``RE
 ``speedup_vs_plain`` (plain over fused; the goal is at least 100). ``neat_recurrent``: one step
 of a NEAT population (recurrent genomes grown by the baseline) by ``RecurrentPolicy``'s arrays
 against neat-python's ``RecurrentNetwork.activate`` per candidate, interleaved, microseconds per
-population step and their ratio; outputs equal bit for bit.
+population step and their ratio; outputs equal bit for bit. ``neat_fused``: a kept NEAT solution
+of the double pole (``reports/reference/pole/genomes``) alone (as in a success test) and as a
+population of copies, balanced from
+the standard start in the fused kernel (``DelayNetworks``) and by ``RecurrentPolicy``'s arrays
+step by step, interleaved, microseconds per candidate-step and their ratio; steps equal.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -39,6 +45,8 @@ STEPS = 1_000
 #: A linear controller CMA-ES found for the double pole with velocities (it balances 100,000).
 CONTROLLER = (1.0, -0.676149, -7.965531, -0.998710, -19.314291, 1.445207, 3.093561)
 REPEATS = 3
+#: The pole campaign's kept solutions (``pipelines.pole_campaign``).
+KEPT = Path(__file__).resolve().parents[2] / "reports" / "reference" / "pole" / "genomes"
 
 
 def _derivatives(s: list[float], force: float) -> list[float]:
@@ -160,6 +168,41 @@ def neat_recurrent(quick: bool = False) -> dict[str, Any]:
     }
 
 
+def neat_fused(quick: bool = False) -> dict[str, Any]:
+    """``neat_fused`` of the module docstring, for one candidate (a success test) and a
+    population."""
+    from baselines.neat.load import load_policy
+    from baselines.neat.recurrent import RecurrentPolicy
+
+    kept = sorted(KEPT.glob("neat-double_pole-seed*.json"))[0]
+    loaded = load_policy(json.loads(kept.read_text()))
+    task, start = load_task(dataset="double_pole"), load_task().standard_start()[None]
+    figures: dict[str, Any] = {"genome": kept.name}
+    for size in (1, 10) if quick else (1, 50):
+        steps = (2_000 if quick else 10_000) // size
+        policy = RecurrentPolicy([loaded.policy.genomes[0]] * size, loaded.policy.config)
+        W = np.zeros((size, 0))
+        task.episodes(policy, W, start, 2)  # numba loads (or compiles) outside the timing
+        calls = {
+            "fused": lambda p=policy, W=W, n=steps: task.episodes(p, W, start, n)[0],
+            "arrays": lambda p=policy, W=W, n=steps: task._protocol_episodes(p, W, start, n, 0)[0],
+        }
+        times, results = dict.fromkeys(calls, math.inf), {}
+        for _ in range(REPEATS):  # interleaved: the two share the machine's load
+            for name, call in calls.items():
+                begin = time.process_time()
+                results[name] = call()
+                times[name] = min(times[name], time.process_time() - begin)
+        assert np.array_equal(results["fused"], results["arrays"]), "disagree"
+        figures[f"population_{size}"] = {
+            "steps": steps,
+            "all_balanced": bool(np.all(results["fused"] == steps)),
+            **{f"{k}_us_per_candidate_step": 1e6 * v / (size * steps) for k, v in times.items()},
+            "speedup": times["arrays"] / times["fused"],
+        }
+    return figures
+
+
 def run(quick: bool = False) -> dict[str, Any]:
     task = load_task(dataset="double_pole")
     genome = add_recurrent(minimal(6, 1), np.random.default_rng(0))
@@ -189,4 +232,5 @@ def run(quick: bool = False) -> dict[str, Any]:
         "speedup_vs_plain": per["plain"] / per["fused"],
         "speedup_vs_protocol": per["protocol"] / per["fused"],
         "neat_recurrent": neat_recurrent(quick),
+        "neat_fused": neat_fused(quick),
     }
