@@ -173,9 +173,15 @@ def _both_paths(task: Any, policy: Any, W: np.ndarray, starts: np.ndarray, steps
     return fused, stepped
 
 
-def test_pole_episodes_of_neat_genomes_run_fused_as_they_run_step_by_step() -> None:
+@pytest.mark.parametrize("compensated", [False, True])
+def test_pole_episodes_of_neat_genomes_run_fused_as_they_run_step_by_step(
+    compensated: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from baselines.neat import recurrent
     from eant2.tasks.pole import _Subset, generalisation_starts
     from eant2.tasks.pole_kernel import DELAY_ACTIVATIONS
+
+    monkeypatch.setattr(recurrent, "COMPENSATED_SUM", compensated)  # either Python's sum
 
     genomes, config = _grown_recurrent()
     names = sorted(DELAY_ACTIVATIONS)  # every activation the kernel has, on some node
@@ -218,3 +224,23 @@ def test_an_activation_the_kernel_lacks_runs_step_by_step() -> None:
     starts = task.standard_start()[None]
     got = task.episodes(policy, W, starts, 200)[0]
     assert np.array_equal(got, task._protocol_episodes(policy, W, starts, 200, 0)[0])
+
+
+def test_a_node_sums_its_links_as_the_running_pythons_sum_does() -> None:
+    genomes, config = _population(3)
+    genome = genomes[0]
+    output = config.genome_config.output_keys[0]
+    for i, o in list(genome.connections):
+        if o != output or i >= 0:
+            del genome.connections[(i, o)]
+    for k, w in zip((-1, -2, -3), (0.1, 0.2, 0.3), strict=True):
+        if (k, output) not in genome.connections:
+            genome.add_connection(config.genome_config, k, output, w, True, innovation=-k)
+        genome.connections[(k, output)].weight, genome.connections[(k, output)].enabled = w, True
+    node = genome.nodes[output]
+    node.bias, node.response, node.activation = 0.0, 1.0, "identity"
+    policy = RecurrentPolicy([genome], config)
+    _, out = policy.step(policy.start(np.zeros((1, 0))), np.ones((1, 1, 3)))
+    expected = neat.nn.RecurrentNetwork.create(genome, config).activate([1.0, 1.0, 1.0])[0]
+    assert expected == sum([0.1, 0.2, 0.3])  # 0.6000000000000001 up to 3.11, 0.6 from 3.12
+    assert out[0, 0, 0] == expected

@@ -17,6 +17,7 @@ unused: a genome carries its own. The same arrays are the pole kernel's ``DelayN
 from __future__ import annotations
 
 import dataclasses
+import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -28,6 +29,10 @@ from numpy.typing import NDArray
 from eant2.tasks.pole_kernel import DELAY_ACTIVATIONS, NOT_EVALUATED, DelayNetworks
 
 FloatArray = NDArray[np.float64]
+
+#: neat-python sums a node's links with Python's built-in ``sum``, which from Python 3.12 on
+#: compensates its rounding errors (Neumaier); the arrays sum as the running Python does.
+COMPENSATED_SUM = sys.version_info >= (3, 12)
 
 __all__ = ["Compiled", "RecurrentPolicy", "RecurrentState", "compile_population"]
 
@@ -85,6 +90,7 @@ class Compiled:
             codes,
             self.n_inputs,
             int(self.outputs[0]),
+            COMPENSATED_SUM,
         )
 
     def step(self, values: FloatArray, X: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -95,12 +101,21 @@ class Compiled:
         source = values.copy()
         source[..., :n_in] = X  # the inputs are current; every node reads the previous values
         total = np.zeros((lam, n_episodes, n_slots))
+        error = np.zeros_like(total) if COMPENSATED_SUM else None
         rows = np.arange(lam)[:, None, None]
         episodes = np.arange(n_episodes)[None, :, None]
         for j in range(self.sources.shape[2]):  # link by link: create's order of the sum
-            total += (
-                source[rows, episodes, self.sources[:, None, :, j]] * self.weights[:, None, :, j]
+            term = source[rows, episodes, self.sources[:, None, :, j]] * self.weights[:, None, :, j]
+            if error is None:
+                total += term
+                continue
+            after = total + term  # Python's sum from 3.12: Neumaier's compensation
+            error += np.where(
+                np.abs(total) >= np.abs(term), (total - after) + term, (term - after) + total
             )
+            total = after
+        if error is not None:
+            total = np.where((error != 0.0) & np.isfinite(error), total + error, total)
         z = self.bias[:, None, :] + self.response[:, None, :] * total
         new = np.zeros_like(z)
         for function, mask in self.activations:

@@ -274,7 +274,8 @@ class DelayNetworks:
     of candidate ``c`` becomes ``phi(bias + response * sum_j weights[c, s, j] *
     column[sources[c, s, j]])``, the links summed in order, ``phi`` the slot's
     ``activation`` code (``DELAY_ACTIVATIONS``; ``NOT_EVALUATED``: it stays 0). The force is
-    slot ``output``'s value."""
+    slot ``output``'s value. ``compensated``: the links are summed as Python's built-in
+    ``sum`` sums floats from 3.12 on (Neumaier's compensation), not one after another."""
 
     sources: NDArray[np.int64]
     weights: FloatArray
@@ -283,6 +284,7 @@ class DelayNetworks:
     activation: NDArray[np.int64]
     n_inputs: int
     output: int = 0
+    compensated: bool = False
 
     def take(self, keep: NDArray[np.intp]) -> DelayNetworks:
         return dataclasses.replace(
@@ -339,6 +341,7 @@ def delay_episodes(
     response: FloatArray,
     activation: NDArray[np.int64],
     output: int,
+    compensated: bool,
     starts: FloatArray,
     columns: NDArray[np.int64],
     scales: FloatArray,
@@ -372,9 +375,20 @@ def delay_episodes(
                     if code == NOT_EVALUATED:
                         current[n_in + r] = 0.0
                         continue
-                    total = 0.0
+                    total, error = 0.0, 0.0
                     for j in range(n_links):
-                        total += previous[sources[c, r, j]] * weights[c, r, j]
+                        term = previous[sources[c, r, j]] * weights[c, r, j]
+                        if not compensated:
+                            total += term
+                            continue
+                        after = total + term
+                        if abs(total) >= abs(term):
+                            error += (total - after) + term
+                        else:
+                            error += (term - after) + total
+                        total = after
+                    if error != 0.0 and math.isfinite(error):
+                        total += error
                     current[n_in + r] = _delay_phi(code, bias[c, r] + response[c, r] * total)
                 previous, current = current, previous
                 if not _advance(s, previous[n_in + output], poles, friction, work):
@@ -409,6 +423,7 @@ def fused_delay_episodes(
         np.ascontiguousarray(networks.response, dtype=np.float64),
         np.ascontiguousarray(networks.activation, dtype=np.int64),
         networks.output,
+        networks.compensated,
         np.ascontiguousarray(starts, dtype=np.float64),
         columns.astype(np.int64),
         np.asarray(scales, dtype=np.float64),
