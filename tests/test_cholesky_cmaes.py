@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import random
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -203,8 +204,7 @@ def test_evaluations_to_target_agree_with_pycma_in_distribution(function: str, n
 
 def test_the_committed_comparison_shows_agreement() -> None:
     """``reports/reference/cma-engines.json`` (``python -m pipelines.bench.cma_engines``): every
-    function at n = 10 and 83, 20 seeds an engine, agrees; its page is the one it makes; and
-    today's engines still give its first seed's evaluations (it is not stale)."""
+    function at n = 10 and 83, 20 seeds an engine, agrees; its page is the one it makes."""
     summary = json.loads(REPORT.read_text())
     cells = summary["cells"]
     assert {(c["function"], c["n"]) for c in cells.values()} == {
@@ -217,6 +217,17 @@ def test_the_committed_comparison_shows_agreement() -> None:
         assert 0.75 <= ratio <= 1.25 and p >= 0.01, cell
         assert ratio == pytest.approx(cell["median_ratio_cholesky_over_pycma"])
     assert REPORT.with_suffix(".md").read_text() == markdown(summary)
+
+
+def test_the_committed_comparison_is_not_stale() -> None:
+    """Today's engines still give the comparison's first seed's evaluations: on the Python
+    minor version that made it (pycma's numbers move between 3.11 and 3.12: Python's ``sum``
+    compensates from 3.12 on, tests/golden/__init__.py)."""
+    summary = json.loads(REPORT.read_text())
+    made_on = tuple(int(v) for v in str(summary["python"]).split(".")[:2])
+    if made_on != sys.version_info[:2]:
+        pytest.skip(f"{REPORT.name} was made on Python {summary['python']}")
+    cells = summary["cells"]
     for function in FUNCTIONS:
         for engine in ENGINES:
             again = evaluations_to_target(engine, function, 10, 0)

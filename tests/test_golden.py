@@ -1,5 +1,5 @@
-"""Golden values: every method's short seeded history equals ``tests/golden/histories.json``
-to the last digit (nevergrad's habit).
+"""Golden values: every method's short seeded history equals ``tests/golden/histories-py3XX.json``
+(this Python's minor version) to the last digit (nevergrad's habit).
 
 A change of any number fails here, naming the first differing step and metric. If the change is
 intended, regenerate the file and commit it with the change that explains it:
@@ -22,6 +22,9 @@ import pytest
 
 @pytest.fixture(scope="module")
 def document() -> dict[str, Any]:
+    absent = golden.missing()
+    if absent is not None:
+        pytest.skip(absent)
     stored = golden.load()
     problem = golden.stale(stored)
     if problem is not None:
@@ -72,6 +75,9 @@ def test_the_golden_file_records_the_versions_that_made_it(document: dict[str, A
 @pytest.mark.slow
 def test_the_command_compares_and_names_the_file() -> None:
     """``python -m tests.golden`` as typed, from the checkout: status 0 and its one line."""
+    absent = golden.missing()
+    if absent is not None:
+        pytest.skip(absent)
     done = subprocess.run(
         [sys.executable, "-m", "tests.golden"],
         capture_output=True,
@@ -81,6 +87,17 @@ def test_the_command_compares_and_names_the_file() -> None:
     )
     assert done.returncode == 0, done.stdout + done.stderr
     assert done.stdout.strip() == f"{golden.NAME}: every history equals the golden values"
+
+
+def test_each_python_minor_version_has_its_own_file() -> None:
+    assert golden.file_name((3, 11)) == "histories-py311.json"
+    assert golden.file_name((3, 12)) != golden.file_name((3, 11))
+    assert golden.PATH.name == golden.file_name((sys.version_info[0], sys.version_info[1]))
+    committed = sorted(p.name for p in golden.PATH.parent.glob("histories-py3*.json"))
+    assert "histories-py311.json" in committed  # the version the lock and CI are made on
+    for name in committed:
+        recorded = golden.load(golden.PATH.parent / name)["versions"]["python"]
+        assert name == golden.file_name(tuple(int(v) for v in recorded.split(".")[:2]))
 
 
 def test_reports_name_each_numeric_stack_with_its_runs() -> None:

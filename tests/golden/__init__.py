@@ -1,7 +1,7 @@
 """Golden values: short seeded histories of every method, stored to the last digit.
 
 nevergrad's habit: a tiny seeded run of each method (``SETTINGS``) is kept in
-``tests/golden/histories.json``, and ``tests/test_golden.py`` reruns it and compares every
+``tests/golden/histories-py3XX.json``, and ``tests/test_golden.py`` reruns it and compares every
 metric of every step exactly, so that a change of any number is a visible decision in a diff,
 not a drift nobody noticed. Regenerate (after a change that is *meant* to move numbers) with
 
@@ -16,7 +16,11 @@ records that data set's checksum, so after a change of the default data the test
 "regenerate" instead of listing a thousand differences. JSON stores a float as its ``repr``,
 which reads back to the identical double; the comparison is by ``float.hex``. The numbers are
 those of this platform's numpy and BLAS; another platform may differ in the last digits (the
-cost of the habit: regenerate there, or compare on the platform CI runs on).
+cost of the habit: regenerate there, or compare on the platform CI runs on). There is one file
+per Python minor version (``file_name``): from 3.12 on the built-in ``sum`` of floats
+compensates its rounding errors, pycma sums with it, and CMA-ES's numbers move in their last
+digits between 3.11 and 3.12. On a Python without a file the comparison is skipped, saying
+which command writes one.
 
 The two helpers at the top, ``registry`` and ``dataset_checksum``, are the only places that
 know where the methods are registered and which checksum names the default data set.
@@ -50,9 +54,22 @@ def dataset_checksum() -> str:
     return str(dataset.EXPECTED_SHA256)
 
 
-PATH = Path(__file__).resolve().parent / "histories.json"
-NAME = "tests/golden/histories.json"
+def file_name(python: tuple[int, int] = (sys.version_info[0], sys.version_info[1])) -> str:
+    """The golden file of a Python minor version (module docstring: why one per version)."""
+    return f"histories-py{python[0]}{python[1]}.json"
+
+
+PATH = Path(__file__).resolve().parent / file_name()
+NAME = f"tests/golden/{PATH.name}"
 COMMAND = "python -m tests.golden --write (or: make golden)"
+
+
+def missing() -> str | None:
+    """Why there is nothing to compare with on this Python (no file for its minor version)."""
+    if PATH.exists():
+        return None
+    version = f"{sys.version_info[0]}.{sys.version_info[1]}"
+    return f"no golden values for Python {version} ({NAME}): {COMMAND} writes them"
 
 
 @dataclass(frozen=True)
@@ -202,6 +219,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         write(document)
         print(f"wrote {PATH}")
         return 0
+    absent = missing()
+    if absent is not None:
+        print(absent)
+        return 1
     problem = stale(load())
     for name in sorted(SETTINGS):
         if problem is not None:
