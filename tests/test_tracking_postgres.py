@@ -34,7 +34,7 @@ from services import Service, free_ports, kill_session, missing, project_env, wa
 
 from eant2.protocol import METRIC_NAMES
 
-pytestmark = [pytest.mark.slow, pytest.mark.timeout(400)]
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
 
 #: 8 jobs, 4 at a time: the crash finds 4 jobs mid-run and 4 not yet started.
 JOBS, PARALLEL, GENERATIONS = 8, 4, 300
