@@ -62,8 +62,40 @@ def test_cell_statistics_count_only_runs_solved_within_the_budget() -> None:
     assert eant2["sd"] == pytest.approx(np.std([100, 200, 400], ddof=1))
     neat = stats.loc[("double_pole", "neat")]
     assert (neat["n"], neat["successes"]) == (1, 0) and np.isnan(neat["mean"])
+    assert np.isnan(neat["expected"])  # no solution: no cost per solution
     assert stats.loc[("double_pole_no_velocities", "eant2"), "generalisation"] == 250.5
     assert stats.loc[("single_pole", "eant2"), "n"] == 0  # every cell has a row
+
+
+def test_expected_evaluations_charge_every_unsolved_run_its_budget() -> None:
+    stats = pole.cell_stats(synthetic_runs()).set_index(["variant", "method"])
+    # 100 + 200 + 400 solved, one run unsolved at the 100,000 budget: 100,700 over 3 solutions
+    assert stats.loc[("double_pole", "eant2"), "expected"] == pytest.approx(100_700 / 3)
+    every = stats.loc[("double_pole", "fixed_cmaes")]  # every run solved: the mean
+    assert every["expected"] == every["mean"] == 200
+    assert pole.expected_evaluations(np.array([10.0]), 0, 100) == 10.0
+    assert np.isnan(pole.expected_evaluations(np.array([]), 3, 100))
+
+
+def test_ratios_compare_a_cell_with_failures_by_its_expected_evaluations() -> None:
+    runs = synthetic_runs()
+    # NEAT without velocities: one early solution (500) and three runs unsolved at 1,000,000
+    late = runs[(runs["method"] == "eant2") & (runs["variant"] == "double_pole_no_velocities")]
+    neat = late.assign(method="neat", seed=[0, 1], evaluations_to_solve=[500, None])
+    neat = neat.assign(solved=[1, 0], evaluations=[500, 1_000_000])
+    more = neat.iloc[[1, 1]].assign(seed=[2, 3])
+    stats = pole.cell_stats(pd.concat([runs, neat, more], ignore_index=True))
+    section = pole.markdown(stats).split("\n## ")[3]
+    (row,) = [line for line in section.splitlines() if line.startswith("| NEAT (ours) |")]
+    assert "| 1/4 | 500 | 500 | - | 3,000,500 |" in row
+    assert "3,000,500 expected per solution, charging each of the 3 unsolved its budget" in row
+    assert "its expected evaluations are 90x NEAT's 33,184" in row  # 3,000,500 / 33,184
+    # a method we did not run is set against our best by expected evaluations: EANT2's 40,000,
+    # not NEAT's lucky 500
+    (esp,) = [line for line in section.splitlines() if line.startswith("| ESP | Stanley")]
+    assert "our best (EANT2, 40,000) is 0.24x of it" in esp
+    (published_neat,) = [line for line in section.splitlines() if line.startswith("| NEAT | St")]
+    assert "our NEAT needs 90x as many (3,000,500 expected, 1 of 4 solved)" in published_neat
 
 
 def test_the_page_holds_every_published_number_beside_ours_with_n_per_row() -> None:
@@ -79,7 +111,7 @@ def test_the_page_holds_every_published_number_beside_ours_with_n_per_row() -> N
             assert f"| {p.generalisation:g} |" in row
     double = sections[1]
     assert "| EANT2 (ours) | seeds 0-3 | 4 | 3/4 | 233 | 200 | 153 |" in double
-    assert "Solved 3 of 4 runs within 100,000 evaluations (mean over the 3 solved)" in double
+    assert "Solved 3 of 4 runs within 100,000 evaluations (mean 233 over the 3 solved; " in double
     assert "None of 1 runs solved within 100,000 evaluations." in double  # NEAT's late one
     assert "No finished run yet." in sections[0]
     # a published row against ours of the same kind: fixed CMA-ES 200 against 895

@@ -10,8 +10,12 @@ runs solved within x evaluations, so a curve ends at its success rate).
 Its own report, not a page of ``python -m pipelines.report``: that report reads one MLflow
 experiment of the servoing benchmark, while this one is rebuilt from the committed runs file
 alone (``pipelines.pole_runs``), on any machine, from however many seeds have finished; n is
-stated per row. Statistics are over the runs solved within the budget; a run that did not
-solve is counted in n and in the success rate only.
+stated per row. Mean, median and sd are over the runs solved within the budget; a run that
+did not solve is counted in n, in the success rate and in ``expected``: the expected evaluations
+to a solution (Auger & Hansen's ERT, as the COCO platform reports it), every run's evaluations
+up to its solution or its budget, summed, over the number of solved runs. With every run solved
+it is the mean; with some unsolved it charges them, so cells of different success rates compare
+on it. Every ratio on the page uses it.
 """
 
 from __future__ import annotations
@@ -54,14 +58,16 @@ TITLES = {
 def cell_stats(runs: pd.DataFrame) -> pd.DataFrame:
     """One row per (variant, method) of ``VARIANTS`` x ``METHODS``: ``n`` runs, ``successes``
     within the budget, ``budget``, ``mean`` / ``median`` / ``sd`` (ddof 1) / ``min`` / ``max``
-    of their evaluations to solve, ``generalisation`` (mean over them; NaN with velocities),
-    ``seconds`` (mean run time) and ``seeds`` (e.g. ``0-49``)."""
+    of their evaluations to solve, ``expected`` (``expected_evaluations``), ``generalisation``
+    (mean over the solved; NaN with velocities), ``seconds`` (mean run time) and ``seeds``
+    (e.g. ``0-49``)."""
     runs = runs.assign(success=within_budget(runs))
     rows = []
     for variant in VARIANTS:
         for method in METHODS:
             cell = runs[(runs["variant"] == variant) & (runs["method"] == method)]
             wins = cell[cell["success"]]
+            budget = BUDGETS[variant]
             evals = pd.to_numeric(wins["evaluations_to_solve"]).to_numpy(np.float64)
             general = pd.to_numeric(wins["generalisation"], errors="coerce").dropna()
             rows.append(
@@ -70,18 +76,28 @@ def cell_stats(runs: pd.DataFrame) -> pd.DataFrame:
                     "method": method,
                     "n": len(cell),
                     "successes": len(wins),
-                    "budget": BUDGETS[variant],
+                    "budget": budget,
                     "mean": float(evals.mean()) if len(evals) else math.nan,
                     "median": float(np.median(evals)) if len(evals) else math.nan,
                     "sd": float(evals.std(ddof=1)) if len(evals) > 1 else math.nan,
                     "min": float(evals.min()) if len(evals) else math.nan,
                     "max": float(evals.max()) if len(evals) else math.nan,
+                    "expected": expected_evaluations(evals, len(cell) - len(wins), budget),
                     "generalisation": float(general.mean()) if len(general) else math.nan,
                     "seconds": float(cell["wall_time_s"].mean()) if len(cell) else math.nan,
                     "seeds": _ranges(sorted(int(s) for s in cell["seed"])),
                 }
             )
     return pd.DataFrame(rows)
+
+
+def expected_evaluations(solved: np.ndarray, failures: int, budget: int) -> float:
+    """Evaluations spent per solution: the solved runs' evaluations to solve plus ``budget``
+    for each of ``failures`` unsolved runs, over the number solved (NaN: none solved). The
+    expected cost of a solution when a method is restarted until it solves (ERT)."""
+    if not len(solved):
+        return math.nan
+    return float((solved.sum() + failures * budget) / len(solved))
 
 
 def _ranges(seeds: Sequence[int]) -> str:
@@ -105,51 +121,69 @@ def _ratio(ours: float, theirs: float) -> str:
 
 
 def our_sentence(cell: pd.Series, rows: Sequence[PublishedPole]) -> str:
-    """What one of our rows shows: success within the budget, and its mean against the same
-    method's published mean (if any) and the best published mean of the variant."""
+    """What one of our rows shows: success within the budget, and its expected evaluations (the
+    mean when every run solved) against the same method's published mean (if any) and the best
+    published mean of the variant."""
     n, wins, budget = int(cell["n"]), int(cell["successes"]), int(cell["budget"])
     if n == 0:
         return "No finished run yet."
     if wins == 0:
         return f"None of {n} runs solved within {budget:,} evaluations."
     text = f"Solved {wins} of {n} runs within {budget:,} evaluations"
+    measure = "its mean"
     if wins < n:
-        text += f" (mean over the {wins} solved)"
+        text += (
+            f" (mean {cell['mean']:,.0f} over the {wins} solved; {cell['expected']:,.0f} "
+            f"expected per solution, charging each of the {n - wins} unsolved its budget)"
+        )
+        measure = "its expected evaluations are"
+    ours = float(cell["expected"])
     best = min(rows, key=lambda p: p.evaluations, default=None)
     same = [p for p in rows if p.ours == cell["method"]][:1]
     against = [
-        f"{_ratio(cell['mean'], p.evaluations)} {p.method}'s {p.evaluations:,.0f} ({p.source})"
+        f"{_ratio(ours, p.evaluations)} {p.method}'s {p.evaluations:,.0f} ({p.source})"
         for p in same
     ]
     if best is not None and best not in same:
         against.append(
-            f"{_ratio(cell['mean'], best.evaluations)} the best published mean "
+            f"{_ratio(ours, best.evaluations)} the best published mean "
             f"({best.method}, {best.evaluations:,.0f})"
         )
-    return text + (": its mean is " + " and ".join(against) if against else "") + "."
+    if not against:
+        return text + "."
+    verb = " is " if measure == "its mean" else " "
+    return text + f": {measure}{verb}" + " and ".join(against) + "."
 
 
 def published_sentence(row: PublishedPole, stats: pd.DataFrame) -> str:
     """What a published row shows against ours: the method of ours of the same kind, or
-    (for one we did not run) our best mean."""
+    (for one we did not run) our best; ours by expected evaluations (the mean when every run
+    solved)."""
     ours = stats[(stats["variant"] == row.variant) & (stats["successes"] > 0)]
     runs = f" over {row.runs} runs" if row.runs else ""
     if row.ours is not None:
         mine = ours[ours["method"] == row.ours]
         if mine.empty:
             return f"Published mean{runs}; {SHORT[row.ours]} has no solved run yet."
-        mean = float(mine["mean"].iloc[0])
+        cell = mine.iloc[0]
         return (
             f"Published mean{runs}; {SHORT[row.ours]} needs "
-            f"{_ratio(mean, row.evaluations)} as many ({mean:,.0f})."
+            f"{_ratio(float(cell['expected']), row.evaluations)} as many ({_ours(cell)})."
         )
     if ours.empty:
         return f"Published mean{runs}; a method we did not run."
-    best = ours.loc[ours["mean"].idxmin()]
+    best = ours.loc[ours["expected"].idxmin()]
     return (
-        f"Published mean{runs}, a method we did not run; our best mean ({SHORT[best['method']]}, "
-        f"{best['mean']:,.0f}) is {_ratio(best['mean'], row.evaluations)} of it."
+        f"Published mean{runs}, a method we did not run; our best ({SHORT[best['method']]}, "
+        f"{_ours(best)}) is {_ratio(float(best['expected']), row.evaluations)} of it."
     )
+
+
+def _ours(cell: pd.Series) -> str:
+    """``6,719`` (every run solved: the mean) or ``4,000,796 expected, 2 of 10 solved``."""
+    if int(cell["successes"]) == int(cell["n"]):
+        return f"{cell['mean']:,.0f}"
+    return f"{cell['expected']:,.0f} expected, {int(cell['successes'])} of {int(cell['n'])} solved"
 
 
 def markdown(stats: pd.DataFrame, figure: str | None = "pole.png") -> str:
@@ -160,8 +194,11 @@ def markdown(stats: pd.DataFrame, figure: str | None = "pole.png") -> str:
         "Evaluations to the first solution (a solution of the variant's success test; without "
         "velocities it includes 100,000 steps from the standard start and at least 200 of the "
         "625 generalisation starts). Our rows: seeds of the committed runs file "
-        "(`reports/reference/pole/runs.csv`), statistics over the runs solved within the "
-        "budget, which is the same for every method of a variant. Published rows: means as "
+        "(`reports/reference/pole/runs.csv`); mean, median and sd over the runs solved within "
+        "the budget, which is the same for every method of a variant; *expected*: evaluations "
+        "per solution counting every run, each unsolved one at the budget (the ERT of Auger & "
+        "Hansen, as the COCO platform reports it; the mean when every run solved), which the "
+        "ratios use, so that cells of different success rates compare. Published rows: means as "
         "their sources print them (`pipelines/report/pole_published.py`: sources, and where "
         "their task differs from ours). Rebuild: `python -m pipelines.report.pole`; continue "
         "the campaign: `make pole`.",
@@ -176,8 +213,9 @@ def markdown(stats: pd.DataFrame, figure: str | None = "pole.png") -> str:
         "",
     ]
     header = (
-        "| method | source | n | solved | mean | median | sd | generalisation | what it shows |\n"
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+        "| method | source | n | solved | mean | median | sd | expected | generalisation "
+        "| what it shows |\n"
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
     )
     for variant in VARIANTS:
         rows = published(variant)
@@ -189,14 +227,15 @@ def markdown(stats: pd.DataFrame, figure: str | None = "pole.png") -> str:
             solved = f"{int(c['successes'])}/{int(c['n'])}" if c["n"] else "-"
             lines.append(
                 f"| {NAMES[c['method']]} | {seeds} | {int(c['n'])} | {solved} | {_n(c['mean'])} "
-                f"| {_n(c['median'])} | {_n(c['sd'])} | {_n(c['generalisation'])} "
+                f"| {_n(c['median'])} | {_n(c['sd'])} | {_n(c['expected'])} "
+                f"| {_n(c['generalisation'])} "
                 f"| {our_sentence(c, rows)} |"
             )
         for p in rows:
             general = "-" if p.generalisation is None else f"{p.generalisation:g}"
             lines.append(
                 f"| {p.method} | {p.source}, {p.where} | {p.runs or '-'} | - | "
-                f"{p.evaluations:,.0f} | - | - | {general} | {published_sentence(p, stats)} |"
+                f"{p.evaluations:,.0f} | - | - | - | {general} | {published_sentence(p, stats)} |"
             )
         lines.append("")
     times = stats[stats["n"] > 0]
