@@ -207,7 +207,11 @@ def markdown(stats: pd.DataFrame, figure: str | None = "pole.png") -> str:
         "without (Stanley & Miikkulainen 2002; Igel 2003), Gomez et al. start it at 4 deg. With "
         "velocities EANT2 starts from a linear network (each output on every input) and our "
         "fixed-network CMA-ES is one (Igel 2003's setting); without velocities the fixed "
-        "network is small and fully recurrent. An evaluation is one candidate scored by the "
+        "network is small and fully recurrent. Our NEAT runs Stanley & Miikkulainen's Table 1 "
+        "setting (population 150) on every variant; the original NEAT's parameter file for the "
+        "variant without velocities has population 1,000 and other speciation coefficients, "
+        "which neat-python's genome distance does not reproduce (docs/design.md, \"NEAT on the "
+        'pole tasks"). An evaluation is one candidate scored by the '
         "task (its episode and, for one that balances it, the success test), counted the same "
         "way for every method.",
         "",

@@ -6,6 +6,8 @@
 # connected to the output. Node biases take the paper's bias input's role. Our choice: a tanh
 # output, so that the force (output clipped to [-1, 1] times 10 N) can push both ways (the
 # paper's sigmoid output in [0, 1] would push one way only under this task's mapping).
+# The same setting without velocities, where the original NEAT's parameter file has population
+# 1,000 and other speciation coefficients: docs/design.md, "NEAT on the pole tasks", says why.
 # The inputs are the double pole's: pass algorithm.num_inputs=4 with task=single_pole, 3 with
 # task=double_pole_no_velocities.
 generations: 200
