@@ -26,10 +26,8 @@ PACKAGES: tuple[str, ...] = ("numpy", "scipy", "numba", "llvmlite", "cma", "neat
 LOCK = Path(__file__).resolve().parent.parent / "requirements" / "lock.txt"
 
 
-def blas() -> str:
-    """numpy's BLAS as ``<library> <version> <kernel architecture>``, e.g. ``openblas 0.3.31
-    SkylakeX``; the architecture is the kernel the library chose for this processor, which can
-    change the last bits of a matrix product on the same versions."""
+def _numpy_blas() -> tuple[dict[str, Any] | None, str]:
+    """threadpoolctl's entry of numpy's BLAS (None if not found) and the name to report then."""
     import numpy  # threadpoolctl sees only libraries already loaded
     from threadpoolctl import threadpool_info
 
@@ -38,10 +36,26 @@ def blas() -> str:
     blas_libs = [info for info in threadpool_info() if info.get("user_api") == "blas"]
     found = [info for info in blas_libs if str(info.get("filepath", "")).startswith(home)]
     if not found:
-        return blas_libs[0]["internal_api"] if blas_libs else "unknown"
-    info = found[0]
+        return None, str(blas_libs[0]["internal_api"]) if blas_libs else "unknown"
+    return found[0], ""
+
+
+def blas() -> str:
+    """numpy's BLAS as ``<library> <version> <kernel architecture>``, e.g. ``openblas 0.3.31
+    SkylakeX``; the architecture is the kernel the library chose for this processor, which can
+    change the last bits of a matrix product on the same versions."""
+    info, fallback = _numpy_blas()
+    if info is None:
+        return fallback
     parts = (info.get("internal_api"), info.get("version"), info.get("architecture"))
     return " ".join(str(p) for p in parts if p) or "unknown"
+
+
+def blas_architecture() -> str:
+    """The kernel architecture numpy's BLAS chose for this processor (``SkylakeX``,
+    ``Haswell``, ...; ``unknown`` where the library reports none)."""
+    info, _ = _numpy_blas()
+    return str(info.get("architecture") or "unknown") if info is not None else "unknown"
 
 
 def lock_sha256(path: Path = LOCK) -> str:

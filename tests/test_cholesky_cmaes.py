@@ -221,12 +221,17 @@ def test_the_committed_comparison_shows_agreement() -> None:
 
 def test_the_committed_comparison_is_not_stale() -> None:
     """Today's engines still give the comparison's first seed's evaluations: on the Python
-    minor version that made it (pycma's numbers move between 3.11 and 3.12: Python's ``sum``
-    compensates from 3.12 on, tests/golden/__init__.py)."""
+    minor version and BLAS kernel that made it (pycma's numbers move between 3.11 and 3.12:
+    Python's ``sum`` compensates from 3.12 on; and between kernels: tests/golden/__init__.py)."""
+    from pipelines.versions import blas_architecture
+
     summary = json.loads(REPORT.read_text())
     made_on = tuple(int(v) for v in str(summary["python"]).split(".")[:2])
     if made_on != sys.version_info[:2]:
         pytest.skip(f"{REPORT.name} was made on Python {summary['python']}")
+    made_with = str(summary["blas"]).split()[-1]
+    if made_with != blas_architecture():
+        pytest.skip(f"{REPORT.name} was made with the {made_with} BLAS kernel")
     cells = summary["cells"]
     for function in FUNCTIONS:
         for engine in ENGINES:

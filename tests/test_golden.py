@@ -1,5 +1,6 @@
-"""Golden values: every method's short seeded history equals ``tests/golden/histories-py3XX.json``
-(this Python's minor version) to the last digit (nevergrad's habit).
+"""Golden values: every method's short seeded history equals
+``tests/golden/histories-py3XX-<kernel>.json`` (this Python's minor version and BLAS kernel) to
+the last digit (nevergrad's habit).
 
 A change of any number fails here, naming the first differing step and metric. If the change is
 intended, regenerate the file and commit it with the change that explains it:
@@ -89,15 +90,18 @@ def test_the_command_compares_and_names_the_file() -> None:
     assert done.stdout.strip() == f"{golden.NAME}: every history equals the golden values"
 
 
-def test_each_python_minor_version_has_its_own_file() -> None:
-    assert golden.file_name((3, 11)) == "histories-py311.json"
-    assert golden.file_name((3, 12)) != golden.file_name((3, 11))
+def test_each_python_minor_version_and_blas_kernel_has_its_own_file() -> None:
+    assert golden.file_name((3, 11), "SkylakeX") == "histories-py311-skylakex.json"
+    assert golden.file_name((3, 12), "skylakex") != golden.file_name((3, 11), "skylakex")
+    assert golden.file_name((3, 11), "haswell") != golden.file_name((3, 11), "skylakex")
     assert golden.PATH.name == golden.file_name((sys.version_info[0], sys.version_info[1]))
     committed = sorted(p.name for p in golden.PATH.parent.glob("histories-py3*.json"))
-    assert "histories-py311.json" in committed  # the version the lock and CI are made on
+    # the version the lock and CI are made on, on both kinds of x86-64 processor
+    assert {"histories-py311-skylakex.json", "histories-py311-haswell.json"} <= set(committed)
     for name in committed:
-        recorded = golden.load(golden.PATH.parent / name)["versions"]["python"]
-        assert name == golden.file_name(tuple(int(v) for v in recorded.split(".")[:2]))
+        recorded = golden.load(golden.PATH.parent / name)["versions"]
+        python = tuple(int(v) for v in recorded["python"].split(".")[:2])
+        assert name == golden.file_name(python, recorded["blas"].split()[-1]), name
 
 
 def test_reports_name_each_numeric_stack_with_its_runs() -> None:
@@ -112,3 +116,11 @@ def test_reports_name_each_numeric_stack_with_its_runs() -> None:
     assert first.endswith(f"lock {now['lock_sha256'][:12]} (2 runs)")
     assert "numpy 2.0.0" in second and second.endswith("(1 run)")
     assert third == "not recorded (1 run)"
+
+
+def test_the_file_is_named_by_the_kernel_the_blas_reports() -> None:
+    from pipelines.versions import blas, blas_architecture
+
+    architecture = blas_architecture()
+    assert architecture == "unknown" or blas().split()[-1] == architecture
+    assert golden.PATH.name.endswith(f"-{architecture.lower()}.json")

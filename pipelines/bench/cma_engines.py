@@ -42,6 +42,7 @@ from threadpoolctl import threadpool_limits
 
 from eant2 import cholesky_cmaes, cmaes
 from eant2.cmaes import CMAESSettings, default_popsize
+from pipelines.versions import blas
 
 TARGET = 1e-8
 SIGMA0 = 0.5
@@ -229,6 +230,7 @@ def main(argv: list[str] | None = None) -> int:
         "ellipsoid_condition": CONDITION,
         "seeds": args.seeds,
         "python": platform.python_version(),
+        "blas": blas(),  # the kernel moves the last digits (tests/golden/__init__.py)
         "numpy": np.__version__,
         "pycma": importlib.metadata.version("cma"),
         "cells": cells,

@@ -1,9 +1,10 @@
 """Golden values: short seeded histories of every method, stored to the last digit.
 
 nevergrad's habit: a tiny seeded run of each method (``SETTINGS``) is kept in
-``tests/golden/histories-py3XX.json``, and ``tests/test_golden.py`` reruns it and compares every
-metric of every step exactly, so that a change of any number is a visible decision in a diff,
-not a drift nobody noticed. Regenerate (after a change that is *meant* to move numbers) with
+``tests/golden/histories-py3XX-<kernel>.json``, and ``tests/test_golden.py`` reruns it and
+compares every metric of every step exactly, so that a change of any number is a visible
+decision in a diff, not a drift nobody noticed. Regenerate (after a change that is *meant* to
+move numbers) with
 
     python -m tests.golden --write        # or: make golden
 
@@ -15,12 +16,13 @@ Each method is driven through the Algorithm protocol only (``registry()[name].bu
 records that data set's checksum, so after a change of the default data the test says
 "regenerate" instead of listing a thousand differences. JSON stores a float as its ``repr``,
 which reads back to the identical double; the comparison is by ``float.hex``. The numbers are
-those of this platform's numpy and BLAS; another platform may differ in the last digits (the
-cost of the habit: regenerate there, or compare on the platform CI runs on). There is one file
-per Python minor version (``file_name``): from 3.12 on the built-in ``sum`` of floats
-compensates its rounding errors, pycma sums with it, and CMA-ES's numbers move in their last
-digits between 3.11 and 3.12. On a Python without a file the comparison is skipped, saying
-which command writes one.
+those of this platform's numpy and BLAS, so there is one file per Python minor version and
+BLAS kernel (``file_name``). From 3.12 on the built-in ``sum`` of floats compensates its
+rounding errors, pycma sums with it, and CMA-ES's numbers move in their last digits between
+3.11 and 3.12. OpenBLAS picks its kernels by processor (``SkylakeX`` with AVX-512, ``Haswell``
+with AVX2 only), and numpy its SIMD loops likewise: the same locked versions give other last
+digits on the two. Where no file matches the comparison is skipped, saying which command
+writes one.
 
 The two helpers at the top, ``registry`` and ``dataset_checksum``, are the only places that
 know where the methods are registered and which checksum names the default data set.
@@ -54,9 +56,18 @@ def dataset_checksum() -> str:
     return str(dataset.EXPECTED_SHA256)
 
 
-def file_name(python: tuple[int, int] = (sys.version_info[0], sys.version_info[1])) -> str:
-    """The golden file of a Python minor version (module docstring: why one per version)."""
-    return f"histories-py{python[0]}{python[1]}.json"
+def kernel() -> str:
+    """This processor's BLAS kernel, as the golden files are named by it (``skylakex``)."""
+    from pipelines.versions import blas_architecture
+
+    return blas_architecture().lower()
+
+
+def file_name(
+    python: tuple[int, int] = (sys.version_info[0], sys.version_info[1]), blas: str | None = None
+) -> str:
+    """The golden file of a Python minor version and BLAS kernel (module docstring: why)."""
+    return f"histories-py{python[0]}{python[1]}-{(kernel() if blas is None else blas).lower()}.json"
 
 
 PATH = Path(__file__).resolve().parent / file_name()
@@ -65,11 +76,15 @@ COMMAND = "python -m tests.golden --write (or: make golden)"
 
 
 def missing() -> str | None:
-    """Why there is nothing to compare with on this Python (no file for its minor version)."""
+    """Why there is nothing to compare with here (no file for this Python minor version and
+    BLAS kernel)."""
     if PATH.exists():
         return None
     version = f"{sys.version_info[0]}.{sys.version_info[1]}"
-    return f"no golden values for Python {version} ({NAME}): {COMMAND} writes them"
+    return (
+        f"no golden values for Python {version} with the {kernel()} BLAS kernel ({NAME}): "
+        f"{COMMAND} writes them"
+    )
 
 
 @dataclass(frozen=True)
