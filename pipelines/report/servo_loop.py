@@ -12,7 +12,8 @@ alone, on any machine:
 - ``closed_loop.csv`` and ``one_step.csv``: every controller and the named references scored
   by ``pipelines.report.beyond_data`` (F, converged and failed per step, damping and set; the
   one-step F), ``servo_loop.png`` (the report's page "Servo loop") and ``servo_loop.md``: the
-  table after step 10, the goal beside each loop-trained EANT2 genome, and the runs.
+  table after step 10, the goal beside each loop-trained genome (EANT2, the fixed topology,
+  NEAT), and the runs.
 
 ``python -m pipelines.report.servo_loop [--uri sqlite:///mlflow.db] [--experiment servo_loop]
 [--out DIR]``: the store's finished runs are merged in (a run in both is taken from the store),
@@ -35,7 +36,7 @@ from pipelines.report import beyond_data, servo_page
 from pipelines.report.ablation import store_rows
 from pipelines.report.beyond_data import STEPS, Beyond, Controller
 from pipelines.report.data import ReportError, Selection, load_experiment, open_client
-from pipelines.report.summary import label, method_of, order
+from pipelines.report.summary import label, order
 
 __all__ = ["DEFAULT_OUT", "GOAL", "export_controllers", "goal_rows", "main", "read_controllers"]
 
@@ -106,17 +107,16 @@ def read_controllers(out: Path) -> tuple[list[Controller], list[str]]:
 
 
 def goal_rows(beyond: Beyond) -> list[dict[str, object]]:
-    """Per loop-trained EANT2 controller: its share converged after ``STEPS`` steps on the goal's
-    set at A = 1 and 0.5, and the goal's share (``GOAL``); ``reached`` when either damping
-    reaches it."""
+    """Per loop-trained controller (every kept genome: EANT2, the fixed topology, NEAT), EANT2's
+    first: its share converged after ``STEPS`` steps on the goal's set at A = 1 and 0.5, and the
+    goal's share (``GOAL``); ``reached`` when either damping reaches it."""
     name, damping, prefix = GOAL
     last = beyond.closed_loop[beyond.closed_loop["step"] == STEPS]
     column = f"{prefix}_converged"
     goal = float(last[(last["algorithm"] == name) & (last["damping"] == damping)][column].iloc[0])
     rows: list[dict[str, object]] = []
-    for c in beyond.controllers:
-        if method_of(c.algorithm) != "eant2":
-            continue
+    ranked = {a: i for i, a in enumerate(order(c.algorithm for c in beyond.controllers))}
+    for c in sorted(beyond.controllers, key=lambda c: (ranked[c.algorithm], c.seed or 0)):
         mine = last[(last["run_id"] == c.run_id) & (last["algorithm"] == c.algorithm)]
         shares = {a: float(mine[mine["damping"] == a][column].iloc[0]) for a in (1.0, 0.5)}
         rows.append(
@@ -170,12 +170,13 @@ def page(beyond: Beyond, runs: pd.DataFrame, index: pd.DataFrame, notes: Sequenc
         "training set, the paper's own measure (what training on the loop gives up).\n",
         _markdown_table(header, rows) + "\n",
         "## The goal: at least the damped Image Jacobian with a fixed depth guess\n",
-        f"Share of v2's training tasks converged after {STEPS} steps, per loop-trained EANT2 "
-        f"genome, at A = 1 and A = 0.5, against {label(name)} at A = {damping:g}.\n",
+        f"Share of v2's training tasks converged after {STEPS} steps, per loop-trained genome "
+        f"(EANT2's, then the fixed topology's and NEAT's), at A = 1 and A = 0.5, against "
+        f"{label(name)} at A = {damping:g}.\n",
         "| method | seed | converged, A = 1 | converged, A = 0.5 | goal | reached |\n"
         "| --- | --- | --- | --- | --- | --- |\n" + "\n".join(goal_lines)
         if goal_lines
-        else "No loop-trained EANT2 genome yet.",
+        else "No loop-trained genome yet.",
         "",
         "## Runs\n",
         "Last generation of each finished run (`runs.csv`), its best fitness on the loop, "
