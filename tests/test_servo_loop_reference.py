@@ -19,9 +19,9 @@ from stores import empty_store
 pytestmark = [pytest.mark.timeout(900), pytest.mark.slow]
 
 
-def _export(cwd: Path, out: Path) -> subprocess.CompletedProcess[str]:
+def _export(cwd: Path, out: Path, *more: str) -> subprocess.CompletedProcess[str]:
     """``python -m pipelines.report.servo_loop --out OUT`` in ``cwd``, as a user types it."""
-    argv = [sys.executable, "-m", "pipelines.report.servo_loop", "--out", str(out)]
+    argv = [sys.executable, "-m", "pipelines.report.servo_loop", "--out", str(out), *more]
     return subprocess.run(argv, cwd=cwd, capture_output=True, text=True, timeout=600)
 
 
@@ -78,6 +78,46 @@ def test_runs_and_genomes_are_kept_and_the_page_rebuilds_without_the_store(
     assert again.returncode == 0, again.stderr[-3000:]
     pd.testing.assert_frame_equal(pd.read_csv(out / "closed_loop.csv"), before)
     assert "store not read" in (out / "servo_loop.md").read_text()
+
+
+def test_the_papers_one_step_trained_runs_join_the_loops_page(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A paper sweep's EANT2 run, merged with ``--experiment paper``, is scored on the same loops
+    and listed beside the loop-trained one; the paper's Jacobian run adds no genome."""
+    monkeypatch.setenv("EANT2_REPORT_CACHE", str(tmp_path / "cache"))
+    empty_store(tmp_path / "mlflow.db")
+    jobs = (
+        ("servo_loop", "servo_eant2", ("task.steps=2", *SMALL)),
+        ("paper", "eant2_paper_rule", SMALL),
+        ("paper", "jacobian", ()),
+    )
+    for experiment, run, more in jobs:
+        result = run_module(
+            tmp_path, "pipelines.run", f"experiment={experiment}", f"run={run}", "seed=1", *more
+        )
+        assert result.returncode == 0, result.stderr[-3000:]
+    out = tmp_path / "reference"
+    for experiment in ("servo_loop", "paper"):
+        made = _export(tmp_path, out, "--experiment", experiment)
+        assert made.returncode == 0, made.stderr[-3000:]
+
+    runs = pd.read_csv(out / "runs.csv")
+    assert {("eant2:loop-ff", 1), ("eant2:paper-rule", 1)} <= set(
+        zip(runs["group"], runs["seed"], strict=True)
+    )
+    index = pd.read_csv(out / "genomes.csv")
+    assert list(index["group"]) == ["eant2:loop-ff", "eant2:paper-rule"]
+    closed = pd.read_csv(out / "closed_loop.csv")
+    paper = closed[(closed["algorithm"] == "eant2:paper-rule") & (closed["damping"] == 1.0)]
+    assert list(paper["step"]) == list(range(1, 11))
+    page = (out / "servo_loop.md").read_text()
+    assert "| EANT2 (paper-rule) | 1 |" in page and "| EANT2 (loop-ff) | 1 |" in page
+    # the paper run's one-step F on v2's training set is its logged best fitness
+    one = pd.read_csv(out / "one_step.csv")
+    logged = runs[runs["group"] == "eant2:paper-rule"].sort_values("generation")["best_fitness"]
+    mine = one[one["algorithm"] == "eant2:paper-rule"]
+    assert float(mine["v2 train"].iloc[0]) == pytest.approx(float(logged.iloc[-1]), abs=1e-9)
 
 
 def test_a_corrupt_index_or_no_store_ends_with_one_line(tmp_path: Path) -> None:

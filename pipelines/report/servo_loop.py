@@ -1,4 +1,5 @@
-"""The loop-trained controllers' reference runs (``experiment=servo_loop``), kept in the repository.
+"""The servo loop's reference runs (``experiment=servo_loop``, and the paper's one-step-trained
+runs beside them), kept in the repository.
 
 A servo-loop sweep takes more hours than one machine keeps, so what it made is written under
 ``--out`` (default ``reports/reference/servo_loop``) and the page is rebuilt from those files
@@ -16,8 +17,11 @@ alone, on any machine:
   NEAT), and the runs.
 
 ``python -m pipelines.report.servo_loop [--uri sqlite:///mlflow.db] [--experiment servo_loop]
-[--out DIR]``: the store's finished runs are merged in (a run in both is taken from the store),
-then everything is rebuilt from ``DIR``. Without a store it rebuilds from ``DIR`` with a note.
+[--out DIR]``: the store's finished runs of that experiment are merged in (a run in both is
+taken from the store), then everything is rebuilt from ``DIR``. Without a store it rebuilds from
+``DIR`` with a note. Run once more with ``--experiment paper`` to add the one-step-trained runs
+of a paper sweep (its EANT2 and NEAT runs; the paper's Jacobian and no movement are the named
+references already): they are scored on the same loops, the paper's rows beside the loop's.
 Exit 0, or 1 with one line.
 """
 
@@ -107,9 +111,10 @@ def read_controllers(out: Path) -> tuple[list[Controller], list[str]]:
 
 
 def goal_rows(beyond: Beyond) -> list[dict[str, object]]:
-    """Per loop-trained controller (every kept genome: EANT2, the fixed topology, NEAT), EANT2's
-    first: its share converged after ``STEPS`` steps on the goal's set at A = 1 and 0.5, and the
-    goal's share (``GOAL``); ``reached`` when either damping reaches it."""
+    """Per kept genome (EANT2's, then the fixed topology's and NEAT's; trained on the loop or, for
+    the paper's runs, on one step): its share converged after ``STEPS`` steps on the goal's set
+    at A = 1 and 0.5, and the goal's share (``GOAL``); ``reached`` when either
+    damping reaches it."""
     name, damping, prefix = GOAL
     last = beyond.closed_loop[beyond.closed_loop["step"] == STEPS]
     column = f"{prefix}_converged"
@@ -160,8 +165,10 @@ def page(beyond: Beyond, runs: pd.DataFrame, index: pd.DataFrame, notes: Sequenc
         )
     parts = [
         "# Servo loop: the loop-trained controllers' reference runs\n",
-        "Made by `make servo_loop` (`experiment=servo_loop`, v2); rebuilt from the files beside "
-        "this page by `python -m pipelines.report.servo_loop`. Every controller is scored by "
+        "Made by `make servo_loop` (`experiment=servo_loop`, v2), with any one-step-trained runs "
+        "of `experiment=paper` merged in (their groups are the paper's, e.g. `paper-rule`); "
+        "rebuilt from the files beside this page by `python -m pipelines.report.servo_loop`. "
+        "Every controller is scored by "
         "the benchmark's own physics on five sets (v2 training and test start poses, unseen "
         "teach poses, image noise sd 0.005 and 0.02 mm); the Image Jacobian (exact depth, one "
         "fixed depth guess, each task's teach-pose depth) and no movement are the references.\n",
@@ -170,17 +177,19 @@ def page(beyond: Beyond, runs: pd.DataFrame, index: pd.DataFrame, notes: Sequenc
         "training set, the paper's own measure (what training on the loop gives up).\n",
         _markdown_table(header, rows) + "\n",
         "## The goal: at least the damped Image Jacobian with a fixed depth guess\n",
-        f"Share of v2's training tasks converged after {STEPS} steps, per loop-trained genome "
-        f"(EANT2's, then the fixed topology's and NEAT's), at A = 1 and A = 0.5, against "
+        f"Share of v2's training tasks converged after {STEPS} steps, per genome (EANT2's, then "
+        f"the fixed topology's and NEAT's; the loop's and the paper's), at A = 1 and A = 0.5, "
+        f"against "
         f"{label(name)} at A = {damping:g}.\n",
         "| method | seed | converged, A = 1 | converged, A = 0.5 | goal | reached |\n"
         "| --- | --- | --- | --- | --- | --- |\n" + "\n".join(goal_lines)
         if goal_lines
-        else "No loop-trained genome yet.",
+        else "No genome yet.",
         "",
         "## Runs\n",
-        "Last generation of each finished run (`runs.csv`), its best fitness on the loop, "
-        "evaluations, wall time in seconds (on the machine and load it ran under) and genome.\n",
+        "Last generation of each finished run (`runs.csv`), its best training fitness (F after "
+        f"step {STEPS} of the loop; one step for the paper's runs), evaluations, wall time in "
+        "seconds (on the machine and load it ran under) and genome.\n",
         "| method | seed | generation | best F | evaluations | wall s | genome | commit |\n"
         "| --- | --- | --- | --- | --- | --- | --- | --- |\n" + "\n".join(run_lines),
         "",
