@@ -3,6 +3,7 @@ the table, the time ratio, and which levers leave the numbers where they were.""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -108,3 +109,21 @@ def test_the_sweep_is_the_paper_rule_with_one_lever_each_on_five_seeds() -> None
         lever = values(f"run={run}")
         assert {k for k in rule if rule[k] != lever[k]} == {field} and lever[field] == value
         assert lever["generations"] == 15
+
+
+def test_the_committed_summary_has_both_levers_at_five_seeds() -> None:
+    """``reports/reference/cma-levers.json`` holds each lever's seeds 0-4 at generations 5, 10
+    and 15 beside the pycma reference, and the table is what its runs file gives."""
+    root = CONF_DIR.parent / "reports" / "reference"
+    summary = json.loads((root / "cma-levers.json").read_text())
+    rows = pd.DataFrame(summary["rows"])
+    for group in ("eant2:paper-rule", "eant2:cholesky", "eant2:pycma-lazy"):
+        mine = rows[rows["group"] == group]
+        assert sorted(mine["generation"]) == [5, 10, 15], group
+        assert set(mine["seeds"]) == {"0,1,2,3,4"}, group
+        assert np.isfinite(mine["fitness_mean"]).all() and np.isfinite(mine["size_mean"]).all()
+    runs = records.read(root / "cma-levers-runs.csv")
+    last = runs[runs["generation"] == 15].groupby("group")["best_fitness"].mean()
+    table = rows[rows["generation"] == 15].set_index("group")["fitness_mean"]
+    for group in ("eant2:cholesky", "eant2:pycma-lazy"):
+        assert table[group] == pytest.approx(last[group], abs=1e-9)
