@@ -58,6 +58,18 @@ def blas_architecture() -> str:
     return str(info.get("architecture") or "unknown") if info is not None else "unknown"
 
 
+def simd_extensions() -> list[str]:
+    """The SIMD extensions numpy's own loops dispatch to on this processor (``AVX2``,
+    ``AVX512_SKX``, ...), from the CPU feature table ``numpy.show_runtime`` reads; empty
+    where this numpy has none."""
+    try:
+        from numpy._core._multiarray_umath import __cpu_features__
+    except ImportError:
+        return []
+    wanted = ("SSE42", "AVX", "AVX2", "FMA3", "AVX512F", "AVX512_SKX")
+    return [name for name in wanted if __cpu_features__.get(name)]
+
+
 def lock_sha256(path: Path = LOCK) -> str:
     """sha256 of the lock file, or ``none`` when there is none (an install from pyproject)."""
     try:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import platform
 import subprocess
 import sys
 from pathlib import Path
@@ -16,6 +17,7 @@ from typing import Any
 import pytest
 
 from pipelines.bench import SECTIONS
+from pipelines.versions import blas_architecture
 
 
 def _numbers(tree: Any) -> list[float]:
@@ -41,6 +43,10 @@ def test_every_section_runs_and_writes_finite_figures(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr[-3000:]
     figures = json.loads(out.read_text())
     assert set(SECTIONS) <= set(figures)
+    # which kernels were measured: the BLAS's name and numpy's SIMD loops (on x86-64 at least
+    # SSE4.2, numpy's baseline there)
+    assert figures["machine"]["blas"] == blas_architecture()
+    assert "SSE42" in figures["machine"]["simd"] or platform.machine() != "x86_64"
     for section in SECTIONS:
         numbers = _numbers(figures[section])
         assert numbers, section

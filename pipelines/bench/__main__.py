@@ -16,6 +16,7 @@ from threadpoolctl import threadpool_limits
 
 from pipelines.allocator import retain_freed_memory
 from pipelines.bench import SECTIONS
+from pipelines.versions import blas_architecture, simd_extensions
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -32,6 +33,10 @@ def main(argv: list[str] | None = None) -> int:
             "python": platform.python_version(),
             "platform": platform.platform(),
             "retain_freed_memory": retained,
+            # which kernels the figures measured: numpy's BLAS, and its SIMD loops (float64
+            # tanh, most of a network's forward pass, is vectorised only with AVX-512)
+            "blas": blas_architecture(),
+            "simd": simd_extensions(),
         },
         "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
     }
