@@ -113,8 +113,7 @@ def read_controllers(out: Path) -> tuple[list[Controller], list[str]]:
 def goal_rows(beyond: Beyond) -> list[dict[str, object]]:
     """Per kept genome (EANT2's, then the fixed topology's and NEAT's; trained on the loop or, for
     the paper's runs, on one step): its share converged after ``STEPS`` steps on the goal's set
-    at A = 1 and 0.5, and the goal's share (``GOAL``); ``reached`` when either
-    damping reaches it."""
+    at A = 1 and 0.5, the goal's share (``GOAL``), and ``reached`` when either damping does."""
     name, damping, prefix = GOAL
     last = beyond.closed_loop[beyond.closed_loop["step"] == STEPS]
     column = f"{prefix}_converged"
