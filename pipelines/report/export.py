@@ -38,15 +38,20 @@ def thin(generations: NDArray[np.int64]) -> NDArray[np.bool_]:
     return keep
 
 
-def history_table(runs: pd.DataFrame, history: pd.DataFrame) -> pd.DataFrame:
-    """Thinned histories with ``algorithm``, ``seed``, ``run_id`` and ``generation`` first."""
+def thinned(history: pd.DataFrame) -> pd.DataFrame:
+    """The rows of ``history`` (one per run and generation) that ``thin`` keeps, per run."""
     parts = []
     for _run_id, rows in history.groupby("run_id", sort=False):
         rows = rows.sort_values("generation")
         parts.append(rows[thin(rows["generation"].to_numpy())])
-    if not parts:
+    return pd.concat(parts, ignore_index=True) if parts else history.iloc[:0]
+
+
+def history_table(runs: pd.DataFrame, history: pd.DataFrame) -> pd.DataFrame:
+    """Thinned histories with ``algorithm``, ``seed``, ``run_id`` and ``generation`` first."""
+    kept = thinned(history)
+    if kept.empty:
         return pd.DataFrame(columns=["algorithm", "seed", "run_id", "generation", *HISTORY_METRICS])
-    kept = pd.concat(parts, ignore_index=True)
     labels = runs[["run_id", "algorithm", "seed"]]
     table = kept.merge(labels, on="run_id", how="left", validate="many_to_one")
     metrics = [c for c in HISTORY_METRICS if c in table.columns]

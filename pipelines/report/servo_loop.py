@@ -40,9 +40,18 @@ from pipelines.report import beyond_data, servo_page
 from pipelines.report.ablation import store_rows
 from pipelines.report.beyond_data import STEPS, Beyond, Controller
 from pipelines.report.data import ReportError, Selection, load_experiment, open_client
+from pipelines.report.export import thinned
 from pipelines.report.summary import label, order
 
-__all__ = ["DEFAULT_OUT", "GOAL", "export_controllers", "goal_rows", "main", "read_controllers"]
+__all__ = [
+    "DEFAULT_OUT",
+    "GOAL",
+    "export_controllers",
+    "goal_rows",
+    "main",
+    "read_controllers",
+    "run_rows",
+]
 
 #: The reference a loop-trained controller must at least reach after ``STEPS`` steps: the
 #: Image Jacobian with one fixed depth guess, damped (A = 0.5), on v2's training set.
@@ -142,6 +151,26 @@ def _markdown_table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join([*lines, *("| " + " | ".join(r) + " |" for r in rows)])
 
 
+def run_rows(runs: pd.DataFrame, index: pd.DataFrame) -> list[str]:
+    """The page's runs table: each run's last generation and genome, in the report's order
+    of methods, then by seed."""
+    # A stable sort, then the groups in the report's order: the table must not depend on the
+    # order the runs were merged in.
+    last = runs.sort_values("generation", kind="stable").groupby(records.KEY).tail(1)
+    rank = {group: i for i, group in enumerate(order(last["group"]))}
+    last = last.assign(_rank=last["group"].map(rank)).sort_values(["_rank", "seed"])
+    run_lines = []
+    for r in last.to_dict(orient="records"):
+        listed = index[(index["group"] == r["group"]) & (index["seed"] == r["seed"])]
+        genome = f"`{listed['file'].iloc[0]}`" if not listed.empty else "-"
+        run_lines.append(
+            f"| {label(r['group'])} | {r['seed']} | {r['generation']} | {r['best_fitness']:.4f} "
+            f"| {r['evaluations']:.0f} | {r['wall_time_s']:.0f} | {genome} | "
+            f"{str(r['git_commit'])[:10]} |"
+        )
+    return run_lines
+
+
 def page(beyond: Beyond, runs: pd.DataFrame, index: pd.DataFrame, notes: Sequence[str]) -> str:
     """``servo_loop.md``: the table after step ``STEPS``, the goal per genome and the runs."""
     name, damping, _ = GOAL
@@ -152,16 +181,7 @@ def page(beyond: Beyond, runs: pd.DataFrame, index: pd.DataFrame, notes: Sequenc
         f"{g['converged_A0.5']:.2f} | {g['goal']:.2f} | {'yes' if g['reached'] else 'no'} |"
         for g in goals
     ]
-    last = runs.sort_values("generation").groupby(records.KEY).tail(1)
-    run_lines = []
-    for r in last.to_dict(orient="records"):
-        listed = index[(index["group"] == r["group"]) & (index["seed"] == r["seed"])]
-        genome = f"`{listed['file'].iloc[0]}`" if not listed.empty else "-"
-        run_lines.append(
-            f"| {label(r['group'])} | {r['seed']} | {r['generation']} | {r['best_fitness']:.4f} "
-            f"| {r['evaluations']:.0f} | {r['wall_time_s']:.0f} | {genome} | "
-            f"{str(r['git_commit'])[:10]} |"
-        )
+    run_lines = run_rows(runs, index)
     parts = [
         "# Servo loop: the loop-trained controllers' reference runs\n",
         "Made by `make servo_loop` (`experiment=servo_loop`, v2), with any one-step-trained runs "
@@ -210,7 +230,10 @@ def _store(options: argparse.Namespace, out: Path, record: Path) -> list[str]:
         if not record.exists():
             raise
         return [f"store not read ({error}); rebuilt from {out} alone"]
-    records.write(record, records.merge(records.read(record), store_rows(data.runs, data.history)))
+    # A one-step NEAT run of the paper logs 100,000 generations: keep its shape, as the paper
+    # report's history does, not every row.
+    fresh = store_rows(data.runs, thinned(data.history))
+    records.write(record, records.merge(records.read(record), fresh))
     found, notes = beyond_data.read_controllers(client, data.runs)
     export_controllers(found, out)
     return notes
