@@ -6,7 +6,9 @@ A servo-loop sweep takes more hours than one machine keeps, so what it made is w
 alone, on any machine:
 
 - ``runs.csv``: the history of every FINISHED run of the experiment on v2 (``pipelines.records``;
-  the sweep's ``skip_recorded=`` runs only the jobs it does not hold);
+  the sweep's ``skip_recorded=`` runs only the jobs it does not hold), thinned as the paper
+  report's (``pipelines.report.export``: a one-step NEAT run keeps about 800 of 100,000
+  generations);
 - ``genomes/<group>-seed<S>.json``: each such run's best controller (``best/genome.json``, or
   NEAT's ``best/neat_genome.json``), listed in ``genomes.csv`` with its group, seed and run;
   ``python -m eant2.evaluate`` replays any of them;
