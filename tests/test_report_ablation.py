@@ -202,6 +202,7 @@ def test_the_page_has_the_finding_the_table_and_the_headroom(tmp_path: Path) -> 
     assert headings == [
         "# What explains generation 15",
         "## Generation 15 per factor",
+        "## The curve against the published ones",
         "## The benchmark's headroom against network size",
     ]
     assert "Not run yet: eant2:exploit-population" in page
@@ -216,3 +217,31 @@ def test_runs_are_kept_before_the_paper_rule_has_finished(tmp_path: Path, capsys
     assert "no finished eant2:paper-rule run to compare with yet; 4 finished runs kept" in err[-1]
     assert records.holds(out / "ablation15-runs.csv", "eant2:cap50", 7)
     assert not (out / "ablation15.md").exists()
+
+
+def test_each_eant2_curve_is_read_at_the_published_generations_beside_the_published_ones() -> None:
+    """Per finished EANT2 group: its mean at generations 0, 5, 10 and 15 and its distance to the
+    paper's two points; the run still under way is left out; the published curves follow."""
+    table = ablation.curve_table(_rows()).set_index("group")
+    assert list(table.index) == ["eant2:paper-rule", "eant2:cap50", "eant2:sigma0-2"]
+    few = np.array(list(FEW.values()))
+    assert table.loc["eant2:cap50", "n"] == 3  # not the late seed 8
+    assert table.loc["eant2:cap50", "f15"] == pytest.approx(few.mean())
+    assert table.loc["eant2:cap50", "f5"] == pytest.approx(few.mean() - 0.10)
+    gaps = [few.mean() - 0.10 - (-0.27), few.mean() - (-0.23)]  # DAGM07 at 5 and 15
+    assert table.loc["eant2:cap50", "distance"] == pytest.approx(np.sqrt(np.mean(np.square(gaps))))
+    assert math.isnan(table.loc["eant2:cap50", "evaluations"])  # not logged by these runs
+    curves = ablation.published_curves()
+    assert curves["DAGM07"] == {5: -0.27, 15: -0.23}
+    assert curves['CIMI08 "few fevals"'][10] == -0.236
+    assert curves['CIMI08 "many fevals"'][10] == -0.212
+    text = ablation.curve_markdown(ablation.curve_table(_rows()))
+    assert "| eant2:cap50 | 3 | -0.3500 | -0.3000 | -0.2500 | -0.2000 | - |" in text
+    assert "| published: DAGM07 | - | - | -0.2700 | - | -0.2300 | - | - |" in text
+    closest = table["distance"].idxmin()
+    assert closest == "eant2:cap50"
+    assert text.rstrip().endswith(
+        f"Closest to DAGM07's points: eant2:cap50 (n = 3, RMS "
+        f"{table.loc[closest, 'distance']:.4f}; the paper rule "
+        f"{table.loc['eant2:paper-rule', 'distance']:.4f})."
+    )

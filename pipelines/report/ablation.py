@@ -34,13 +34,23 @@ import pandas as pd
 import scipy.stats
 
 from pipelines import records
-from pipelines.report import compare, headroom
+from pipelines.report import compare, headroom, published
 from pipelines.report.data import ReportError, Selection, load_experiment, open_client
 
 #: The group every factor is compared with, the generation compared, the published mean there
 #: (PRUNE09's printed generation-15 mean) and the difference that asks for 5 seeds.
 BASELINE, GENERATION, PUBLISHED, SCREEN = "eant2:paper-rule", 15, -0.226681, 0.02
 EANT2 = "eant2"
+#: The generations the curve is read at (0: the calibrated anchor) and the published curves set
+#: beside it, by source and CIMI08's two settings; the distance is to the paper's own points.
+CURVE_GENERATIONS = (0, 5, 10, 15)
+CURVE_SOURCES = {
+    "DAGM07": ("DAGM07", ""),
+    'CIMI08 "many fevals"': ("CIMI08", "many"),
+    'CIMI08 "few fevals"': ("CIMI08", "few"),
+    "PRUNE09": ("PRUNE09", ""),
+}
+DISTANCE_SOURCE = "DAGM07"
 
 
 def interval(values: np.ndarray) -> tuple[float, float]:
@@ -149,6 +159,80 @@ def markdown(table: pd.DataFrame, generation: int = GENERATION) -> str:
         f"{', '.join(moved['group']) or 'none'}; of them toward the published "
         f"{PUBLISHED} (PRUNE09): {', '.join(toward) or 'none'}.",
     ]
+    return "\n".join(lines) + "\n"
+
+
+def published_curves() -> dict[str, dict[int, float]]:
+    """Per published curve of ``CURVE_SOURCES``, its mean best fitness at each of
+    ``CURVE_GENERATIONS`` it has (``pipelines.report.published``)."""
+    curves: dict[str, dict[int, float]] = {}
+    for name, (source, setting) in CURVE_SOURCES.items():
+        curves[name] = {
+            int(p.generation): p.value
+            for p in published.PUBLISHED
+            if p.source == source
+            and setting in p.text
+            and p.method == EANT2
+            and p.metric == "best_fitness"
+            and p.generation in CURVE_GENERATIONS
+        }
+    return curves
+
+
+def curve_table(rows: pd.DataFrame) -> pd.DataFrame:
+    """Per EANT2 group of the records ``rows`` with runs at generation 15: the runs, the mean
+    best fitness at each of ``CURVE_GENERATIONS``, the mean evaluations at generation 15, and the
+    root mean square distance to the paper's curve (DAGM07: generations 5 and 15), so a factor
+    is read by the shape of its curve, not by its last point alone."""
+    eant2 = rows[rows["method"] == EANT2]
+    finished = eant2[eant2["generation"] == GENERATION][records.KEY]
+    eant2 = eant2.merge(finished, on=records.KEY)
+    paper = published_curves()[DISTANCE_SOURCE]
+    table = []
+    for group, own in eant2.groupby("group"):
+        means = own.groupby("generation")["best_fitness"].mean()
+        last = own[own["generation"] == GENERATION]
+        row: dict[str, object] = {"group": group, "n": len(last)}
+        row |= {f"f{g}": float(means.get(g, math.nan)) for g in CURVE_GENERATIONS}
+        row["evaluations"] = float(last["evaluations"].mean())
+        gaps = [means.get(g, math.nan) - v for g, v in paper.items()]
+        row["distance"] = float(np.sqrt(np.mean(np.square(gaps))))
+        table.append(row)
+    table.sort(key=lambda r: (r["group"] != BASELINE, r["group"]))
+    return pd.DataFrame(table)
+
+
+def _value(value: float, spec: str) -> str:
+    return "-" if math.isnan(value) else format(value, spec)
+
+
+def curve_markdown(table: pd.DataFrame) -> str:
+    """The curves as Markdown: ours per group, then the published ones."""
+    head = " | ".join(f"F gen. {g}" for g in CURVE_GENERATIONS)
+    lines = [
+        f"| curve | runs | {head} | evaluations to gen. {GENERATION} | "
+        f"RMS distance to {DISTANCE_SOURCE} |",
+        "| --- | --- | " + "--- | " * len(CURVE_GENERATIONS) + "--- | --- |",
+    ]
+    for r in table.to_dict(orient="records"):
+        cells = " | ".join(_value(r[f"f{g}"], ".4f") for g in CURVE_GENERATIONS)
+        lines.append(
+            f"| {r['group']} | {r['n']} | {cells} | {_value(r['evaluations'], ',.0f')} | "
+            f"{_value(r['distance'], '.4f')} |"
+        )
+    for name, curve in published_curves().items():
+        cells = " | ".join(_value(curve.get(g, math.nan), ".4f") for g in CURVE_GENERATIONS)
+        lines.append(f"| published: {name} | - | {cells} | - | - |")
+    ranked = table.dropna(subset=["distance"]).sort_values("distance", kind="stable")
+    if not ranked.empty:
+        best = ranked.iloc[0]
+        base = table[table["group"] == BASELINE]["distance"]
+        rule = f"; the paper rule {base.iloc[0]:.4f}" if len(base) else ""
+        lines += [
+            "",
+            f"Closest to {DISTANCE_SOURCE}'s points: {best['group']} (n = {best['n']}, RMS "
+            f"{best['distance']:.4f}{rule}).",
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -270,6 +354,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             findings(table, sweep_groups()),
             "## Generation 15 per factor\n",
             markdown(table, options.generation),
+            "## The curve against the published ones\n",
+            curve_markdown(curve_table(rows)),
             "## The benchmark's headroom against network size\n",
             headroom.markdown(rows, BASELINE),
         ]
