@@ -172,7 +172,8 @@ def test_the_finding_names_what_moved_toward_the_paper_what_did_not_and_what_is_
     assert text.startswith("The paper-rule runs reach -0.1300 at generation 15 (n = 3)")
     # three against three, all apart: p = 0.1, so the screen's move is not yet significant
     assert "None of the 2 EANT2 factors with finished runs moves generation 15 toward" in text
-    assert "Not distinguishable from the paper rule: eant2:cap50, eant2:sigma0-2." in text
+    assert "on fewer than 5 seeds: eant2:cap50 (-0.070, n = 3, p = 0.100)." in text
+    assert "Not distinguishable from the paper rule: eant2:sigma0-2." in text
     assert "Not run yet: eant2:x." in text and "settled only at 5 seeds" in text
     five = table.assign(p=[np.nan, 0.01, 0.5, 0.2], n=5)
     text = ablation.findings(five)

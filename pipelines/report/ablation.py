@@ -239,13 +239,15 @@ def curve_markdown(table: pd.DataFrame) -> str:
 def findings(table: pd.DataFrame, factors: Sequence[str] = ()) -> str:
     """What the table supports, in one paragraph: which EANT2 factors move generation 15
     toward the published value (by more than ``SCREEN``, at p < 0.05), which move it away,
-    which leave it, and which of ``factors`` (the sweep's EANT2 groups) have no finished run."""
+    which moved it on fewer than 5 seeds (not settled), which leave it, and which of
+    ``factors`` (the sweep's EANT2 groups) have no finished run."""
     eant2 = table[(table["method"] == EANT2) & (table["group"] != BASELINE)]
     base = table[table["group"] == BASELINE].iloc[0]
     significant = eant2[eant2["needs_5_seeds"] & (eant2["p"] < 0.05)]
     toward = significant[significant["toward_published"] == True]  # noqa: E712 (object column)
     away = significant[significant["toward_published"] == False]  # noqa: E712
-    unmoved = eant2[~eant2["group"].isin(significant["group"])]
+    pending = eant2[eant2["needs_5_seeds"] & (eant2["n"] < 5) & ~eant2["p"].lt(0.05)]
+    unmoved = eant2[~eant2["group"].isin({*significant["group"], *pending["group"]})]
     missing = [f for f in factors if f not in set(table["group"]) and f != BASELINE]
 
     def named(frame: pd.DataFrame) -> str:
@@ -272,6 +274,8 @@ def findings(table: pd.DataFrame, factors: Sequence[str] = ()) -> str:
         )
     if not away.empty:
         parts.append(f"Away from it: {named(away)}.")
+    if not pending.empty:
+        parts.append(f"Moved by more than {SCREEN} on fewer than 5 seeds: {named(pending)}.")
     if not unmoved.empty:
         parts.append(f"Not distinguishable from the paper rule: {', '.join(unmoved['group'])}.")
     if missing:
