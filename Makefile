@@ -127,10 +127,16 @@ paper: $(STAMP)
 # the paper-rule run, seeds 5-7, longest first), like `make paper`: a fixed directory,
 # resume=true (run again to continue), each stretch's wall time and load in $(ABLATION15_TIME);
 # then the generation-15 table per factor (pipelines.report.ablation) into reports/reference/.
+# First the factors whose screening seeds moved generation 15 by more than 0.02, with the paper
+# rule, at seeds 8 and 9 (5 seeds each; ABLATION15_SETTLE): they decide the question.
 .PHONY: ablation
 ABLATION15_SWEEP ?= multirun/ablation15
 ABLATION15_TIME ?= reports/reference/ablation15-time.json
+ABLATION15_SETTLE ?= run=eant2_paper_rule,ablation_cap50,ablation_sigma0_2 seed=8,9
 ablation: $(STAMP)
+	$(BIN)/python -m pipelines.sweeptime --log $(ABLATION15_TIME) -- \
+		$(BIN)/python -m pipelines.run -m experiment=ablation15 $(ABLATION15_SETTLE) $(PAPER_JOBS) \
+		hydra.sweep.dir=$(ABLATION15_SWEEP)
 	$(BIN)/python -m pipelines.sweeptime --log $(ABLATION15_TIME) -- \
 		$(BIN)/python -m pipelines.run -m experiment=ablation15 $(PAPER_JOBS) \
 		hydra.sweep.dir=$(ABLATION15_SWEEP)

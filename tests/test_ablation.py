@@ -71,6 +71,30 @@ def test_the_sweep_has_every_factor_on_three_new_seeds_the_answering_jobs_first(
     assert fixed == sorted(fixed, reverse=True) and listed[-len(FIXED) :] == list(FIXED)[::-1]
 
 
+def _settle() -> list[str]:
+    """``make ablation``'s first stage: the overrides of ``ABLATION15_SETTLE``."""
+    makefile = (CONF_DIR.parent / "Makefile").read_text()
+    (line,) = [s for s in makefile.splitlines() if s.startswith("ABLATION15_SETTLE ?= ")]
+    return line.split("?= ", 1)[1].split()
+
+
+@pytest.mark.slow
+def test_the_factors_screening_flagged_get_two_more_seeds_with_the_paper_rule(
+    registry: Registry,
+) -> None:
+    """5 seeds for every EANT2 factor the committed screening table marks (moved generation 15
+    by more than 0.02), and for the paper rule it is compared with; new seeds, not 0-7."""
+    overrides = dict(o.split("=", 1) for o in _settle())
+    runs, seeds = overrides["run"].split(","), [int(s) for s in overrides["seed"].split(",")]
+    assert runs[0] == "eant2_paper_rule" and set(runs[1:]) <= set(FACTORS)
+    assert len(seeds) == 2 and not set(seeds) & {*range(5), *SEEDS}
+    assert check(["-m", "experiment=ablation15", *_settle()], registry) == len(runs) * len(seeds)
+    table = pd.read_csv(CONF_DIR.parent / "reports" / "reference" / "ablation15.csv")
+    flagged = table[(table["method"] == "eant2") & table["needs_5_seeds"]]["group"]
+    variants = {f"eant2:{FACTORS[r][0]}" for r in runs[1:]}
+    assert set(flagged) <= variants, "a flagged factor lacks its settling seeds"
+
+
 def test_every_factor_changes_the_paper_rule_in_its_one_field(registry: Registry) -> None:
     rule = _compose(["experiment=ablation15", "run=eant2_paper_rule"])
     assert rule.variant == "paper-rule" and rule.algorithm.generations == 15

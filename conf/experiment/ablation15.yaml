@@ -10,7 +10,9 @@
 # run every factor is compared with, the other EANT2 factors, then the fixed networks, largest
 # first; `make ablation` runs the sweep in a fixed directory with resume=true (run it again
 # to resume; on another machine, the jobs already in reports/reference/ablation15-runs.csv are
-# skipped). Per-algorithm sizes: experiment/per_algorithm/ablation15_<algorithm>.yaml.
+# skipped). A factor whose screening seeds move generation 15 by more than 0.02 gets seeds 8 and
+# 9 with the paper rule (the Makefile's ABLATION15_SETTLE, run first by `make ablation`).
+# Per-algorithm sizes: experiment/per_algorithm/ablation15_<algorithm>.yaml.
 tracking:
   experiment_name: ablation15
 # the finished runs committed by `python -m pipelines.report.ablation` are not run again
