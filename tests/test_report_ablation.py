@@ -175,6 +175,9 @@ def test_the_finding_names_what_moved_toward_the_paper_what_did_not_and_what_is_
     assert "on fewer than 5 seeds: eant2:cap50 (-0.070, n = 3, p = 0.100)." in text
     assert "Not distinguishable from the paper rule: eant2:sigma0-2." in text
     assert "Not run yet: eant2:x." in text and "settled only at 5 seeds" in text
+    three = ablation.findings(table.assign(p=[np.nan, 0.01, 0.5, 0.2]))  # p < 0.05, 3 seeds
+    assert "Toward the published value" not in three
+    assert "on fewer than 5 seeds: eant2:cap50 (-0.070, n = 3, p = 0.010)." in three
     five = table.assign(p=[np.nan, 0.01, 0.5, 0.2], n=5)
     text = ablation.findings(five)
     assert "Toward the published value: eant2:cap50 (-0.070, n = 5, p = 0.010)." in text

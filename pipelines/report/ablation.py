@@ -238,15 +238,17 @@ def curve_markdown(table: pd.DataFrame) -> str:
 
 def findings(table: pd.DataFrame, factors: Sequence[str] = ()) -> str:
     """What the table supports, in one paragraph: which EANT2 factors move generation 15
-    toward the published value (by more than ``SCREEN``, at p < 0.05), which move it away,
+    toward the published value (by more than ``SCREEN``, at p < 0.05 on 5 seeds or more),
+    which move it away,
     which moved it on fewer than 5 seeds (not settled), which leave it, and which of
     ``factors`` (the sweep's EANT2 groups) have no finished run."""
     eant2 = table[(table["method"] == EANT2) & (table["group"] != BASELINE)]
     base = table[table["group"] == BASELINE].iloc[0]
-    significant = eant2[eant2["needs_5_seeds"] & (eant2["p"] < 0.05)]
+    settled = eant2["n"] >= 5
+    significant = eant2[eant2["needs_5_seeds"] & (eant2["p"] < 0.05) & settled]
     toward = significant[significant["toward_published"] == True]  # noqa: E712 (object column)
     away = significant[significant["toward_published"] == False]  # noqa: E712
-    pending = eant2[eant2["needs_5_seeds"] & (eant2["n"] < 5) & ~eant2["p"].lt(0.05)]
+    pending = eant2[eant2["needs_5_seeds"] & ~settled]
     unmoved = eant2[~eant2["group"].isin({*significant["group"], *pending["group"]})]
     missing = [f for f in factors if f not in set(table["group"]) and f != BASELINE]
 
