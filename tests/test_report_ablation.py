@@ -89,9 +89,12 @@ def test_every_group_with_its_seeds_means_intervals_and_test_against_the_rule() 
     assert math.isnan(rows.loc["eant2:paper-rule", "p"])
     assert rows.loc["eant2:cap50", "needs_5_seeds"] and rows.loc["eant2:cap50", "toward_published"]
     assert not rows.loc["eant2:sigma0-2", "needs_5_seeds"]
+    # a fixed network 0.03 from the rule is compared but not marked: it is headroom, 3 seeds
+    assert rows.loc["fixed_cmaes:k2", "difference"] == pytest.approx(0.03)
+    assert not rows.loc["fixed_cmaes:k2", "needs_5_seeds"]
     text = ablation.markdown(table)
     assert "| eant2:cap50 | 5,6,7 | -0.2000 [" in text
-    assert "(need 5 seeds): eant2:cap50, fixed_cmaes:k2; of them toward the published" in text
+    assert "(need 5 seeds): eant2:cap50; of them toward the published" in text
     assert text.rstrip().endswith("-0.226681 (PRUNE09): eant2:cap50.")
 
 
@@ -195,6 +198,19 @@ def test_the_headroom_table_puts_each_fixed_network_beside_eant2_at_its_size() -
     text = headroom.markdown(rows, "eant2:paper-rule")
     assert "| 2 | 53 | 3 | -0.1000 (-0.1100, -0.0900) | 7, 53.0, -0.2100 |" in text
     assert headroom.markdown(rows[rows["method"] == "eant2"], "x").startswith("No fixed-network")
+
+
+def test_the_headroom_finding_names_the_smallest_fixed_network_that_reaches_each_level() -> None:
+    rows = _rows()
+    text = headroom.finding(rows, "eant2:paper-rule", -0.2267)
+    assert text.startswith("eant2:paper-rule at generation 15: -0.1300 with 69.0 genes (n = 3).")
+    # k2 (-0.1) reaches both EANT2's -0.13 and the published -0.2267
+    assert text.count("k = 2 (53 genes, -0.1000, n = 3)") == 2
+    assert "reaches the published -0.2267: k = 2" in text
+    worse = rows.assign(best_fitness=rows["best_fitness"].where(rows["method"] == "eant2", -0.5))
+    text = headroom.finding(worse, "eant2:paper-rule", -0.2267)
+    assert "reaches it: none of k = 2; that reaches the published -0.2267: none of k = 2." in text
+    assert headroom.finding(rows[rows["method"] == "eant2"], "eant2:paper-rule", -0.2) == ""
 
 
 def test_the_page_has_the_finding_the_table_and_the_headroom(tmp_path: Path) -> None:

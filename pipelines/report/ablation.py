@@ -7,9 +7,11 @@ its finished runs and, per group (an EANT2 variant, or a fixed network of k hidd
 gives the seeds, the best fitness and size at generation 15 (a fixed network: after its whole
 budget) as a mean with a 95 % t interval over seeds, and against the paper-rule runs of the
 same experiment a two-sided Mann-Whitney U (``compare.compare_samples``: exact for small
-tie-free samples) with the bootstrap interval of the difference of means. A factor that moves
-the mean by more than ``SCREEN`` is marked: it needs 5 seeds, and whether it moves our curve
-toward the published value or away from it.
+tie-free samples) with the bootstrap interval of the difference of means. An EANT2 factor that
+moves the mean by more than ``SCREEN`` is marked: it needs 5 seeds, and whether it moves our
+curve toward the published value or away from it. A fixed network is compared too but never
+marked: it is not a change to our EANT2 but the benchmark's headroom (``headroom``), measured
+at 3 seeds per size.
 
 The finished runs are kept in ``<out>/<experiment>-runs.csv`` (``pipelines.records``): the
 store's runs are merged into it, and the table is made from it, so the sweep's hours survive
@@ -98,12 +100,13 @@ def factor_table(rows: pd.DataFrame, generation: int = GENERATION) -> pd.DataFra
         fitness = own["best_fitness"].to_numpy(np.float64)
         size = own["best_size"].to_numpy(np.float64)
         test = compare.compare_samples(fitness, base)
-        moved = group != BASELINE and abs(test.difference) > SCREEN
+        method = own["method"].iloc[0]
+        moved = group != BASELINE and method == EANT2 and abs(test.difference) > SCREEN
         toward = abs(fitness.mean() - PUBLISHED) < abs(base.mean() - PUBLISHED) if moved else None
         rows.append(
             {
                 "group": group,
-                "method": own["method"].iloc[0],
+                "method": method,
                 "seeds": ",".join(str(s) for s in sorted(own["seed"].astype(int))),
                 "n": len(own),
                 "fitness_mean": float(fitness.mean()),
@@ -155,7 +158,7 @@ def markdown(table: pd.DataFrame, generation: int = GENERATION) -> str:
     toward = [g for g, t in zip(moved["group"], moved["toward_published"], strict=True) if t]
     lines += [
         "",
-        f"Moved the mean by more than {SCREEN} (need 5 seeds): "
+        f"EANT2 factors that moved the mean by more than {SCREEN} (need 5 seeds): "
         f"{', '.join(moved['group']) or 'none'}; of them toward the published "
         f"{PUBLISHED} (PRUNE09): {', '.join(toward) or 'none'}.",
     ]
@@ -364,6 +367,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             curve_markdown(curve_table(rows)),
             "## The benchmark's headroom against network size\n",
             headroom.markdown(rows, BASELINE),
+            headroom.finding(rows, BASELINE, PUBLISHED),
         ]
     )
     (stem.with_suffix(".md")).write_text(page)

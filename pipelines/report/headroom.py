@@ -43,6 +43,31 @@ def eant2_by_generation(rows: pd.DataFrame, group: str) -> pd.DataFrame:
     return table.reset_index()
 
 
+def _smallest(fixed: pd.DataFrame, level: float) -> str:
+    """The smallest k whose mean fitness reaches ``level``, in words."""
+    reached = fixed[fixed["fitness"] >= level]
+    if reached.empty:
+        return f"none of k = {', '.join(str(k) for k in fixed['k'])}"
+    r = reached.iloc[0]
+    return f"k = {int(r['k'])} ({r['genes']:.0f} genes, {r['fitness']:.4f}, n = {int(r['n'])})"
+
+
+def finding(rows: pd.DataFrame, group: str, published: float) -> str:
+    """One sentence: EANT2's last generation (``group``), and the smallest fixed network that
+    reaches its fitness, and the published value, with the same budget; empty before any
+    fixed network or ``group`` run has finished."""
+    fixed, eant2 = fixed_networks(rows), eant2_by_generation(rows, group)
+    if fixed.empty or eant2.empty:
+        return ""
+    last = eant2.iloc[-1]
+    return (
+        f"{group} at generation {int(last['generation'])}: {last['fitness']:.4f} with "
+        f"{last['genes']:.1f} genes (n = {int(last['n'])}). With the same budget, the smallest "
+        f"fixed network that reaches it: {_smallest(fixed, last['fitness'])}; that reaches "
+        f"the published {published:.4f}: {_smallest(fixed, published)}.\n"
+    )
+
+
 def markdown(rows: pd.DataFrame, group: str) -> str:
     """Both tables side by side in the text: the fixed networks by k, each with the EANT2
     generation of the nearest mean size and its fitness."""
