@@ -132,7 +132,7 @@ paper: $(STAMP)
 .PHONY: ablation
 ABLATION15_SWEEP ?= multirun/ablation15
 ABLATION15_TIME ?= reports/reference/ablation15-time.json
-ABLATION15_SETTLE ?= run=eant2_paper_rule,ablation_cap50,ablation_sigma0_2 seed=8,9
+ABLATION15_SETTLE ?= run=eant2_paper_rule,ablation_cap50,ablation_sigma0_0p1,ablation_sigma0_2 seed=8,9
 ablation: $(STAMP)
 	$(BIN)/python -m pipelines.sweeptime --log $(ABLATION15_TIME) -- \
 		$(BIN)/python -m pipelines.run -m experiment=ablation15 $(ABLATION15_SETTLE) $(PAPER_JOBS) \
