@@ -7,7 +7,9 @@ that file on any machine, and the sweep, given ``skip_recorded=<file>``, runs on
 file does not hold yet. A run is named by
 its report group (``pipelines.report.summary.group_key``: the algorithm, and its variant where
 the run has one) and its seed;
-a row of the file is written only for a run MLflow ended FINISHED.
+a row of the file is written only for a run MLflow ended FINISHED. Each row names the code commit
+and the data set (its name and sha256, the run's MLflow tags) the run was made with; a file
+written before the data set columns existed reads them as "" (not known).
 """
 
 from __future__ import annotations
@@ -27,7 +29,12 @@ COLUMNS = [
     "wall_time_s",
     "run_id",
     "git_commit",
+    "dataset",
+    "dataset_sha256",
 ]
+#: Columns a file may lack (written before they existed): read as "", not known.
+OPTIONAL = ("dataset", "dataset_sha256")
+TEXT = ("git_commit", *OPTIONAL)
 KEY = ["group", "seed"]
 NUMERIC = ("evaluations", "wall_time_s")  # may be empty: a method that does not log them
 
@@ -45,7 +52,7 @@ def read(path: Path) -> pd.DataFrame:
         frame = pd.read_csv(path, dtype={"group": str, "method": str, "run_id": str})
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise RecordError(f"{path}: not a records file ({' '.join(str(exc).split())})") from None
-    missing = [c for c in COLUMNS if c not in frame.columns]
+    missing = [c for c in COLUMNS if c not in frame.columns and c not in OPTIONAL]
     if missing:
         raise RecordError(f"{path}: not a records file (no column {missing[0]!r})")
     if frame.empty:  # the header alone, as ``write`` leaves a file with no finished run yet
@@ -55,13 +62,13 @@ def read(path: Path) -> pd.DataFrame:
         raise RecordError(f"{path}: a seed, generation, fitness or size is missing or not a number")
     if not all(pd.api.types.is_numeric_dtype(frame[c]) for c in NUMERIC):
         raise RecordError(f"{path}: an evaluation count or a wall time is not a number")
-    return _sorted(frame[COLUMNS])
+    return _sorted(_conform(frame))
 
 
 def merge(recorded: pd.DataFrame, fresh: pd.DataFrame) -> pd.DataFrame:
     """``recorded`` with the runs of ``fresh`` added: a run in both (same group and seed) is
     taken whole from ``fresh``, the store's newer reading of it."""
-    fresh = fresh[COLUMNS]
+    recorded, fresh = _conform(recorded), _conform(fresh)
     if fresh.empty:
         return _sorted(recorded)
     keys = pd.MultiIndex.from_frame(fresh[KEY].drop_duplicates())
@@ -73,7 +80,7 @@ def write(path: Path, frame: pd.DataFrame) -> None:
     """Write ``frame`` to ``path`` whole (a temporary file renamed over it)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_name(path.name + ".partial")
-    _sorted(frame[COLUMNS]).to_csv(partial, index=False, float_format="%.17g")
+    _sorted(_conform(frame)).to_csv(partial, index=False, float_format="%.17g")
     partial.replace(path)
 
 
@@ -81,6 +88,13 @@ def holds(path: Path, group: str, seed: int) -> bool:
     """Whether ``path`` records the finished run of ``group`` with ``seed``."""
     frame = read(path)
     return bool(((frame["group"] == group) & (frame["seed"] == seed)).any())
+
+
+def _conform(frame: pd.DataFrame) -> pd.DataFrame:
+    """``frame``'s ``COLUMNS``, an optional column it lacks added, the text columns "" where
+    empty (a CSV reads an empty string as NaN)."""
+    frame = frame.assign(**{c: "" for c in OPTIONAL if c not in frame.columns})[COLUMNS]
+    return frame.assign(**{c: frame[c].astype(object).fillna("").astype(str) for c in TEXT})
 
 
 def _sorted(frame: pd.DataFrame) -> pd.DataFrame:

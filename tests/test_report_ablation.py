@@ -3,6 +3,7 @@ comparison with the paper-rule runs; the factors that moved the mean are named."
 
 from __future__ import annotations
 
+import json
 import math
 import subprocess
 import sys
@@ -21,6 +22,7 @@ RECORD_HEADER = ",".join(records.COLUMNS) + "\n"
 RULE = {5: -0.13, 6: -0.12, 7: -0.14}
 FEW = {5: -0.20, 6: -0.21, 7: -0.19}  # a factor that moves generation 15 toward -0.2267
 SAME = {5: -0.131, 6: -0.121, 7: -0.139}
+V2 = {"dataset": "v2", "dataset_sha256": "8d1c" + "0" * 60}  # the runs' data set tags
 
 
 def _frames() -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -42,6 +44,7 @@ def _frames() -> tuple[pd.DataFrame, pd.DataFrame]:
                     "method": method,
                     "seed": seed,
                     "git_commit": "abc",
+                    **V2,
                 }
             )
             last = 15 if method == "eant2" else 7  # a fixed network: its last generation
@@ -57,7 +60,7 @@ def _frames() -> tuple[pd.DataFrame, pd.DataFrame]:
                 )
     # an EANT2 run still under way (no generation 15) is left out
     late = {"run_id": "late", "algorithm": "eant2:cap50", "method": "eant2", "seed": 8}
-    runs.append({**late, "git_commit": "abc"})
+    runs.append({**late, "git_commit": "abc", **V2})
     history.append({"run_id": "late", "generation": 9, "best_fitness": 0.0, "best_size": 1.0})
     return pd.DataFrame(runs), pd.DataFrame(history)
 
@@ -224,8 +227,63 @@ def test_the_page_has_the_finding_the_table_and_the_headroom(tmp_path: Path) -> 
         "## Generation 15 per factor",
         "## The curve against the published ones",
         "## The benchmark's headroom against network size",
+        "## What the runs were made from",
     ]
     assert "Not run yet: eant2:exploit-population" in page
+    # 12 runs of 4 groups and the one under way: the record holds every run it was given
+    assert f"- Data set **v2**, sha256 `{V2['dataset_sha256']}` (13 runs)." in page
+    assert "- Code: runs made at `abc` (13 runs)." in page
+    assert "- Command: `make ablation`" in page
+    document = json.loads((out / "ablation15.json").read_text())
+    assert document["dataset"] == {
+        "name": "v2",
+        "sha256": V2["dataset_sha256"],
+        "runs": 13,
+        "runs_not_named": 0,
+    }
+    assert document["commits"] == {"abc": 13} and document["command"] == "make ablation"
+
+
+def test_a_record_from_before_the_data_set_columns_reads_and_its_runs_are_counted_unnamed(
+    tmp_path: Path,
+) -> None:
+    """A file written without ``dataset``/``dataset_sha256`` reads them as "" and a rewrite adds
+    the columns; the page counts those runs apart instead of assuming their checksum."""
+    record = tmp_path / "ablation15-runs.csv"
+    rows = _rows()
+    old = rows[rows["group"] == "eant2:paper-rule"].drop(columns=["dataset", "dataset_sha256"])
+    old.to_csv(record, index=False)
+    read = records.read(record)
+    assert (read["dataset"] == "").all() and (read["dataset_sha256"] == "").all()
+    merged = records.merge(read, rows[rows["group"] != "eant2:paper-rule"])
+    records.write(record, merged)
+    assert record.read_text().splitlines()[0] == ",".join(records.COLUMNS)
+    made = ablation.provenance(records.read(record), "ablation15")
+    assert made["dataset"] == {
+        "name": "v2",
+        "sha256": V2["dataset_sha256"],
+        "runs": 10,
+        "runs_not_named": 3,
+    }
+    assert "3 more were recorded before the record kept the checksum" in (
+        ablation.provenance_markdown(made)
+    )
+
+
+def test_runs_of_two_checksums_get_one_line_and_the_record_is_kept(
+    tmp_path: Path,
+    capsys,  # type: ignore[no-untyped-def]
+) -> None:
+    out = tmp_path / "out"
+    rows = _rows()
+    other = rows["group"] == "eant2:cap50"
+    rows.loc[other, "dataset_sha256"] = "ffff" + "0" * 60  # v2 regenerated differently
+    records.write(out / "ablation15-runs.csv", rows)
+    assert ablation.main(["--uri", f"sqlite:///{tmp_path / 'none.db'}", "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("ablation: ablation15: runs of 2 data sets") and "ffff" in err[-1]
+    assert records.holds(out / "ablation15-runs.csv", "eant2:cap50", 7)
+    assert not (out / "ablation15.md").exists()
 
 
 def test_runs_are_kept_before_the_paper_rule_has_finished(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]

@@ -19,17 +19,21 @@ the machine and its store (the sweep skips the runs the file holds).
 
 ``python -m pipelines.report.ablation [--uri sqlite:///mlflow.db] [--experiment ablation15]
 [--out reports/reference] [--record FILE]`` writes ``<experiment>.md`` (the table), ``.csv``
-and ``.json``, and the merged records file.
+and ``.json``, and the merged records file. The page and the JSON name what the runs were made
+from: the data set and its sha256 (one for all runs, or an error), the code commits, and the
+command that makes them.
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -37,7 +41,13 @@ import scipy.stats
 
 from pipelines import records
 from pipelines.report import compare, headroom, published
-from pipelines.report.data import ReportError, Selection, load_experiment, open_client
+from pipelines.report.data import (
+    ReportError,
+    Selection,
+    load_experiment,
+    one_dataset,
+    open_client,
+)
 
 #: The group every factor is compared with, the generation compared, the published mean there
 #: (PRUNE09's printed generation-15 mean) and the difference that asks for 5 seeds.
@@ -53,6 +63,10 @@ CURVE_SOURCES = {
     "PRUNE09": ("PRUNE09", ""),
 }
 DISTANCE_SOURCE = "DAGM07"
+#: What makes the runs and this page (the Makefile's ``ablation`` target, which resumes).
+COMMAND = "make ablation"
+#: The data set the store's runs are read for (MLflow tag ``dataset``).
+DATASET = "v2"
 
 
 def interval(values: np.ndarray) -> tuple[float, float]:
@@ -69,9 +83,10 @@ def interval(values: np.ndarray) -> tuple[float, float]:
 def store_rows(runs: pd.DataFrame, history: pd.DataFrame) -> pd.DataFrame:
     """The store's finished runs as records rows (``pipelines.records``): per run and
     generation its group, method, seed, best fitness and size."""
-    columns = ["run_id", "algorithm", "method", "seed", "git_commit"]
+    text = ["git_commit", "dataset", "dataset_sha256"]
+    columns = ["run_id", "algorithm", "method", "seed", *text]
     rows = history.merge(runs[[c for c in columns if c in runs.columns]], on="run_id")
-    for column, empty in (("git_commit", ""), *((c, math.nan) for c in records.NUMERIC)):
+    for column, empty in (*((c, "") for c in text), *((c, math.nan) for c in records.NUMERIC)):
         if column not in rows.columns:
             rows[column] = empty
     rows = rows.rename(columns={"algorithm": "group"})
@@ -294,6 +309,49 @@ def findings(table: pd.DataFrame, factors: Sequence[str] = ()) -> str:
     return " ".join(parts) + "\n"
 
 
+def provenance(rows: pd.DataFrame, experiment: str) -> dict[str, Any]:
+    """What the runs of the records ``rows`` were made from: their one data set and its sha256
+    (``data.one_dataset``; the runs recorded before the file named it are counted, not
+    assumed), the code commits with their run counts, and the command."""
+    runs = rows.drop_duplicates(records.KEY)
+    known = runs[runs["dataset"] != ""]
+    name, sha256 = one_dataset(known, experiment) if not known.empty else ("", "")
+    commits = collections.Counter(str(c)[:12] or "unknown" for c in runs["git_commit"])
+    return {
+        "dataset": {
+            "name": name,
+            "sha256": sha256,
+            "runs": len(known),
+            "runs_not_named": len(runs) - len(known),
+        },
+        "commits": dict(sorted(commits.items())),
+        "command": COMMAND,
+    }
+
+
+def provenance_markdown(made: Mapping[str, Any]) -> str:
+    """The provenance of ``provenance`` as a Markdown list."""
+    dataset, commits = made["dataset"], made["commits"]
+    unnamed = dataset["runs_not_named"]
+    lines = [
+        f"- Data set **{dataset['name'] or 'not named'}**, sha256 `{dataset['sha256'] or '-'}` "
+        f"({dataset['runs']} runs"
+        + (
+            f"; {unnamed} more were recorded before the record kept the checksum, read from the "
+            f"store by the same selection of the tag dataset={DATASET}"
+            if unnamed
+            else ""
+        )
+        + ").",
+        "- Code: runs made at "
+        + ", ".join(f"`{c}` ({n} run{'s' * (n != 1)})" for c, n in commits.items())
+        + ".",
+        f"- Command: `{made['command']}` (it resumes; the runs are in `conf/experiment/"
+        "ablation15.yaml`).",
+    ]
+    return "\n".join(lines) + "\n"
+
+
 def sweep_groups() -> list[str]:
     """The EANT2 groups the ablation sweep runs (``conf/experiment/ablation15.yaml``), by the
     variant each of its runs sets."""
@@ -315,7 +373,7 @@ def store(options: argparse.Namespace, record: Path) -> pd.DataFrame:
     """The finished runs of the store as records rows; none, with a note, when the store is
     missing but ``record`` holds runs (the report rebuilt on a machine without the store)."""
     try:
-        selection = Selection(options.experiment, statuses=("FINISHED",), dataset="v2")
+        selection = Selection(options.experiment, statuses=("FINISHED",), dataset=DATASET)
         data = load_experiment(open_client(options.uri), selection)
     except ReportError as error:
         if not record.exists():
@@ -354,6 +412,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 1
+    try:
+        made = provenance(rows, options.experiment)
+    except ReportError as error:
+        print(f"ablation: {error}", file=sys.stderr)
+        return 1
     table = factor_table(rows, options.generation)
     options.out.mkdir(parents=True, exist_ok=True)
     stem = options.out / options.experiment
@@ -368,12 +431,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             "## The benchmark's headroom against network size\n",
             headroom.markdown(rows, BASELINE),
             headroom.finding(rows, BASELINE, PUBLISHED),
+            "## What the runs were made from\n",
+            provenance_markdown(made),
         ]
     )
     (stem.with_suffix(".md")).write_text(page)
     table.to_csv(stem.with_suffix(".csv"), index=False)
     groups = json.loads(table.to_json(orient="records"))
-    document = {"experiment": options.experiment, "generation": options.generation}
+    document = {"experiment": options.experiment, "generation": options.generation, **made}
     (stem.with_suffix(".json")).write_text(json.dumps({**document, "groups": groups}, indent=2))
     print(f"ablation: wrote {stem}.md, .csv and .json ({len(table)} groups), runs in {record}")
     return 0
