@@ -98,7 +98,12 @@ def test_every_group_with_its_seeds_means_intervals_and_test_against_the_rule() 
     text = ablation.markdown(table)
     assert "| eant2:cap50 | 5,6,7 | -0.2000 [" in text
     assert "(need 5 seeds): eant2:cap50; of them toward the published" in text
-    assert text.rstrip().endswith("-0.226681 (PRUNE09): eant2:cap50.")
+    assert text.rstrip().endswith(
+        "-0.226681 (PRUNE09): eant2:cap50; of those, at p < 0.05 on 5 seeds or more (as the "
+        "finding above reads them): none."
+    )
+    five = ablation.markdown(table.assign(n=5, p=0.01))
+    assert five.rstrip().endswith("(as the finding above reads them): eant2:cap50.")
 
 
 def test_the_command_refuses_a_missing_store_with_one_line(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]

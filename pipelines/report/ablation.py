@@ -170,12 +170,15 @@ def markdown(table: pd.DataFrame, generation: int = GENERATION) -> str:
             f"{cell(r['size_mean'], r['size_low'], r['size_high'], 1)} | {vs} | {u} | {p} |"
         )
     moved = table[table["needs_5_seeds"]] if not table.empty else table
-    toward = [g for g, t in zip(moved["group"], moved["toward_published"], strict=True) if t]
+    toward = moved[moved["toward_published"] == True]  # noqa: E712 (object column)
+    settled = toward[(toward["n"] >= 5) & (toward["p"] < 0.05)]
     lines += [
         "",
         f"EANT2 factors that moved the mean by more than {SCREEN} (need 5 seeds): "
         f"{', '.join(moved['group']) or 'none'}; of them toward the published "
-        f"{PUBLISHED} (PRUNE09): {', '.join(toward) or 'none'}.",
+        f"{PUBLISHED} (PRUNE09): {', '.join(toward['group']) or 'none'}; of those, at "
+        f"p < 0.05 on 5 seeds or more (as the finding above reads them): "
+        f"{', '.join(settled['group']) or 'none'}.",
     ]
     return "\n".join(lines) + "\n"
 
