@@ -133,7 +133,8 @@ DEVIATIONS: tuple[Deviation, ...] = (
     Deviation(
         "EANT2 CMA-ES step size",
         "not given",
-        "sigma0 = 0.5 (0.1 .. 2 give the same fitness on the minimal network)",
+        "sigma0 = 0.5 (0.1 .. 2 give the same fitness on the minimal network at generation 0; "
+        "on grown networks sigma0 2 ends generation 15 worse, see ablation15.md)",
         "cma_sigma0; conf/algorithm/eant2.yaml",
         "",
     ),
