@@ -83,10 +83,10 @@ def interval(values: np.ndarray) -> tuple[float, float]:
 def store_rows(runs: pd.DataFrame, history: pd.DataFrame) -> pd.DataFrame:
     """The store's finished runs as records rows (``pipelines.records``): per run and
     generation its group, method, seed, best fitness and size."""
-    text = ["git_commit", "dataset", "dataset_sha256"]
-    columns = ["run_id", "algorithm", "method", "seed", *text]
+    columns = ["run_id", "algorithm", "method", "seed", *records.TEXT]
     rows = history.merge(runs[[c for c in columns if c in runs.columns]], on="run_id")
-    for column, empty in (*((c, "") for c in text), *((c, math.nan) for c in records.NUMERIC)):
+    empties = (*((c, "") for c in records.TEXT), *((c, math.nan) for c in records.NUMERIC))
+    for column, empty in empties:
         if column not in rows.columns:
             rows[column] = empty
     rows = rows.rename(columns={"algorithm": "group"})
