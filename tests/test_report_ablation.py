@@ -23,6 +23,7 @@ RULE = {5: -0.13, 6: -0.12, 7: -0.14}
 FEW = {5: -0.20, 6: -0.21, 7: -0.19}  # a factor that moves generation 15 toward -0.2267
 SAME = {5: -0.131, 6: -0.121, 7: -0.139}
 V2 = {"dataset": "v2", "dataset_sha256": "8d1c" + "0" * 60}  # the runs' data set tags
+STACK = {"blas": "openblas 0.3.31 Haswell", "lock_sha256": "26a0" + "0" * 60}  # numeric stack
 
 
 def _frames() -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -45,6 +46,7 @@ def _frames() -> tuple[pd.DataFrame, pd.DataFrame]:
                     "seed": seed,
                     "git_commit": "abc",
                     **V2,
+                    **STACK,
                 }
             )
             last = 15 if method == "eant2" else 7  # a fixed network: its last generation
@@ -238,6 +240,9 @@ def test_the_page_has_the_finding_the_table_and_the_headroom(tmp_path: Path) -> 
     # 12 runs of 4 groups and the one under way: the record holds every run it was given
     assert f"- Data set **v2**, sha256 `{V2['dataset_sha256']}` (13 runs)." in page
     assert "- Code: runs made at `abc` (13 runs)." in page
+    # the run under way logged no numeric stack: counted apart, not assumed
+    stack = "- Numeric stack: BLAS not recorded (1 run), `openblas 0.3.31 Haswell` (12 runs); lock "
+    assert stack in page
     assert "- Command: `make ablation`" in page
     document = json.loads((out / "ablation15.json").read_text())
     assert document["dataset"] == {
@@ -247,19 +252,21 @@ def test_the_page_has_the_finding_the_table_and_the_headroom(tmp_path: Path) -> 
         "runs_not_named": 0,
     }
     assert document["commits"] == {"abc": 13} and document["command"] == "make ablation"
+    assert document["blas"] == {"not recorded": 1, STACK["blas"]: 12}
+    assert document["locks"] == {"not recorded": 1, STACK["lock_sha256"][:12]: 12}
 
 
 def test_a_record_from_before_the_data_set_columns_reads_and_its_runs_are_counted_unnamed(
     tmp_path: Path,
 ) -> None:
-    """A file written without ``dataset``/``dataset_sha256`` reads them as "" and a rewrite adds
-    the columns; the page counts those runs apart instead of assuming their checksum."""
+    """A file written without the data set and numeric stack columns reads them as "" and a
+    rewrite adds the columns; the page counts those runs apart instead of assuming them."""
     record = tmp_path / "ablation15-runs.csv"
     rows = _rows()
-    old = rows[rows["group"] == "eant2:paper-rule"].drop(columns=["dataset", "dataset_sha256"])
+    old = rows[rows["group"] == "eant2:paper-rule"].drop(columns=list(records.OPTIONAL))
     old.to_csv(record, index=False)
     read = records.read(record)
-    assert (read["dataset"] == "").all() and (read["dataset_sha256"] == "").all()
+    assert (read[list(records.OPTIONAL)] == "").all().all()
     merged = records.merge(read, rows[rows["group"] != "eant2:paper-rule"])
     records.write(record, merged)
     assert record.read_text().splitlines()[0] == ",".join(records.COLUMNS)
@@ -270,9 +277,10 @@ def test_a_record_from_before_the_data_set_columns_reads_and_its_runs_are_counte
         "runs": 10,
         "runs_not_named": 3,
     }
-    assert "3 more were recorded before the record kept the checksum" in (
-        ablation.provenance_markdown(made)
-    )
+    assert made["blas"] == {"not recorded": 4, STACK["blas"]: 9}
+    page = ablation.provenance_markdown(made)
+    assert "3 more were recorded before the record kept the checksum" in page
+    assert f"BLAS not recorded (4 runs), `{STACK['blas']}` (9 runs); lock `26a000000000` (9" in page
 
 
 def test_runs_of_two_checksums_get_one_line_and_the_record_is_kept(

@@ -20,8 +20,8 @@ the machine and its store (the sweep skips the runs the file holds).
 ``python -m pipelines.report.ablation [--uri sqlite:///mlflow.db] [--experiment ablation15]
 [--out reports/reference] [--record FILE]`` writes ``<experiment>.md`` (the table), ``.csv``
 and ``.json``, and the merged records file. The page and the JSON name what the runs were made
-from: the data set and its sha256 (one for all runs, or an error), the code commits, and the
-command that makes them.
+from: the data set and its sha256 (one for all runs, or an error), the code commits, the BLAS
+kernels and locks, and the command that makes them.
 """
 
 from __future__ import annotations
@@ -67,6 +67,8 @@ DISTANCE_SOURCE = "DAGM07"
 COMMAND = "make ablation"
 #: The data set the store's runs are read for (MLflow tag ``dataset``).
 DATASET = "v2"
+#: A provenance count's name for the runs recorded before the record kept that column.
+NOT_RECORDED = "not recorded"
 
 
 def interval(values: np.ndarray) -> tuple[float, float]:
@@ -85,10 +87,11 @@ def store_rows(runs: pd.DataFrame, history: pd.DataFrame) -> pd.DataFrame:
     generation its group, method, seed, best fitness and size."""
     columns = ["run_id", "algorithm", "method", "seed", *records.TEXT]
     rows = history.merge(runs[[c for c in columns if c in runs.columns]], on="run_id")
-    empties = (*((c, "") for c in records.TEXT), *((c, math.nan) for c in records.NUMERIC))
-    for column, empty in empties:
+    for column in records.NUMERIC:
         if column not in rows.columns:
-            rows[column] = empty
+            rows[column] = math.nan
+    for column in records.TEXT:  # a tag no run logged is no column; one some runs lack is NaN
+        rows[column] = rows[column].fillna("").astype(str) if column in rows.columns else ""
     rows = rows.rename(columns={"algorithm": "group"})
     rows["seed"] = rows["seed"].astype("int64")
     rows["generation"] = rows["generation"].astype("int64")
@@ -315,11 +318,14 @@ def findings(table: pd.DataFrame, factors: Sequence[str] = ()) -> str:
 def provenance(rows: pd.DataFrame, experiment: str) -> dict[str, Any]:
     """What the runs of the records ``rows`` were made from: their one data set and its sha256
     (``data.one_dataset``; the runs recorded before the file named it are counted, not
-    assumed), the code commits with their run counts, and the command."""
+    assumed), the code commits, BLAS kernels and locks with their run counts, and the
+    command."""
     runs = rows.drop_duplicates(records.KEY)
     known = runs[runs["dataset"] != ""]
     name, sha256 = one_dataset(known, experiment) if not known.empty else ("", "")
     commits = collections.Counter(str(c)[:12] or "unknown" for c in runs["git_commit"])
+    kernels = collections.Counter(str(b) or NOT_RECORDED for b in runs["blas"])
+    locks = collections.Counter(str(s)[:12] or NOT_RECORDED for s in runs["lock_sha256"])
     return {
         "dataset": {
             "name": name,
@@ -328,6 +334,8 @@ def provenance(rows: pd.DataFrame, experiment: str) -> dict[str, Any]:
             "runs_not_named": len(runs) - len(known),
         },
         "commits": dict(sorted(commits.items())),
+        "blas": dict(sorted(kernels.items())),
+        "locks": dict(sorted(locks.items())),
         "command": COMMAND,
     }
 
@@ -346,13 +354,23 @@ def provenance_markdown(made: Mapping[str, Any]) -> str:
             else ""
         )
         + ").",
-        "- Code: runs made at "
-        + ", ".join(f"`{c}` ({n} run{'s' * (n != 1)})" for c, n in commits.items())
-        + ".",
+        f"- Code: runs made at {_counted(commits)}.",
+        f"- Numeric stack: BLAS {_counted(made['blas'])}; lock {_counted(made['locks'])}. The "
+        "same seed gives the same numbers on one BLAS kernel with one lock "
+        '(docs/design.md, "Determinism"); on another kernel a run can take another path once '
+        "last-digit differences change a selection.",
         f"- Command: `{made['command']}` (it resumes; the runs are in `conf/experiment/"
         "ablation15.yaml`).",
     ]
     return "\n".join(lines) + "\n"
+
+
+def _counted(counts: Mapping[str, int]) -> str:
+    """``counts`` as "`name` (n runs), ..." (a name not recorded is left unquoted)."""
+    return ", ".join(
+        f"{name if name == NOT_RECORDED else f'`{name}`'} ({n} run{'s' * (n != 1)})"
+        for name, n in counts.items()
+    )
 
 
 def sweep_groups() -> list[str]:

@@ -45,9 +45,7 @@ def reference_rows(path: Path) -> pd.DataFrame:
     own = history[history["algorithm"] == ablation.BASELINE].rename(columns={"algorithm": "group"})
     if own.empty:
         raise ReportError(f"{path}: no {ablation.BASELINE} runs")
-    return own.assign(method=ablation.EANT2, git_commit="", dataset="", dataset_sha256="")[
-        records.COLUMNS
-    ]
+    return own.assign(method=ablation.EANT2, **{c: "" for c in records.TEXT})[records.COLUMNS]
 
 
 def lever_table(rows: pd.DataFrame) -> pd.DataFrame:
