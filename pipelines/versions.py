@@ -1,9 +1,10 @@
 """The versions that can move a number, and the lock that installed them.
 
 A result is a function of the code, the seed, the data and the numeric stack under them:
-Python, numpy (with the BLAS it calls and the kernel that BLAS picked for this processor),
-scipy, numba and llvmlite (the compiled kernels), pycma and neat-python. Every run records them
-as MLflow tags (``version.<package>``, ``blas``, ``lock_sha256``), the golden file records them,
+Python, numpy (with the tier of its own SIMD loops, the BLAS it calls and the kernel that BLAS
+picked for this processor), scipy, numba and llvmlite (the compiled kernels), pycma and
+neat-python. Every run records them as MLflow tags (``version.<package>``,
+``version.numpy_simd``, ``blas``, ``lock_sha256``), the golden file records them,
 and a golden mismatch names those that differ, so a changed last digit can be told from a
 changed algorithm. Versions are read from the installed distributions' metadata; the BLAS from
 threadpoolctl, which inspects the library numpy actually loaded.
@@ -58,16 +59,34 @@ def blas_architecture() -> str:
     return str(info.get("architecture") or "unknown") if info is not None else "unknown"
 
 
+def numpy_simd() -> str:
+    """The tier of SIMD loops numpy dispatches to here: ``avx512`` (its AVX512_SKX loops, whose
+    ``exp`` and ``log`` round otherwise than the AVX2 ones), ``avx2``, or ``baseline``.
+    It moves last digits independently of the BLAS kernel: OpenBLAS picks ``Haswell`` on
+    processors with AVX-512 too (some AMD EPYC), where numpy still runs its AVX-512 loops."""
+    features = _cpu_features()
+    if features.get("AVX512_SKX"):
+        return "avx512"
+    return "avx2" if features.get("AVX2") else "baseline"
+
+
+def _cpu_features() -> dict[str, bool]:
+    """numpy's CPU feature table (as ``NPY_DISABLE_CPU_FEATURES`` leaves it); empty where this
+    numpy has none."""
+    try:
+        from numpy._core._multiarray_umath import __cpu_features__
+    except ImportError:
+        return {}
+    return dict(__cpu_features__)
+
+
 def simd_extensions() -> list[str]:
     """The SIMD extensions numpy's own loops dispatch to on this processor (``AVX2``,
     ``AVX512_SKX``, ...), from the CPU feature table ``numpy.show_runtime`` reads; empty
     where this numpy has none."""
-    try:
-        from numpy._core._multiarray_umath import __cpu_features__
-    except ImportError:
-        return []
+    features = _cpu_features()
     wanted = ("SSE42", "AVX", "AVX2", "FMA3", "AVX512F", "AVX512_SKX")
-    return [name for name in wanted if __cpu_features__.get(name)]
+    return [name for name in wanted if features.get(name)]
 
 
 def lock_sha256(path: Path = LOCK) -> str:
@@ -86,6 +105,7 @@ def versions() -> dict[str, str]:
             found[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             found[name] = "not installed"
+    found["numpy_simd"] = numpy_simd()
     found["blas"] = blas()
     return found
 
@@ -105,6 +125,7 @@ def tags() -> dict[str, str]:
 TAG_NAMES: tuple[str, ...] = (
     "version.python",
     *(f"version.{name}" for name in PACKAGES),
+    "version.numpy_simd",
     "blas",
     "lock_sha256",
 )

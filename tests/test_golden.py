@@ -1,6 +1,6 @@
 """Golden values: every method's short seeded history equals
-``tests/golden/histories-py3XX-<kernel>.json`` (this Python's minor version and BLAS kernel) to
-the last digit (nevergrad's habit).
+``tests/golden/histories-py3XX-<kernel>-<simd>.json`` (this Python's minor version, BLAS kernel
+and numpy SIMD tier) to the last digit (nevergrad's habit).
 
 A change of any number fails here, naming the first differing step and metric. If the change is
 intended, regenerate the file and commit it with the change that explains it:
@@ -12,6 +12,7 @@ The settings, the data set and the comparison live in ``tests/golden/__init__.py
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -90,18 +91,22 @@ def test_the_command_compares_and_names_the_file() -> None:
     assert done.stdout.strip() == f"{golden.NAME}: every history equals the golden values"
 
 
-def test_each_python_minor_version_and_blas_kernel_has_its_own_file() -> None:
-    assert golden.file_name((3, 11), "SkylakeX") == "histories-py311-skylakex.json"
-    assert golden.file_name((3, 12), "skylakex") != golden.file_name((3, 11), "skylakex")
-    assert golden.file_name((3, 11), "haswell") != golden.file_name((3, 11), "skylakex")
+def test_each_python_minor_version_blas_kernel_and_simd_tier_has_its_own_file() -> None:
+    assert golden.file_name((3, 11), "SkylakeX-avx512") == "histories-py311-skylakex-avx512.json"
+    assert golden.file_name((3, 12), "haswell-avx2") != golden.file_name((3, 11), "haswell-avx2")
+    assert golden.file_name((3, 11), "haswell-avx2") != golden.file_name((3, 11), "skylakex-avx512")
+    # OpenBLAS's Haswell kernel under numpy's AVX-512 loops (AMD EPYC) is a platform of its own
+    assert golden.file_name((3, 11), "haswell-avx512") != golden.file_name((3, 11), "haswell-avx2")
     assert golden.PATH.name == golden.file_name((sys.version_info[0], sys.version_info[1]))
     committed = sorted(p.name for p in golden.PATH.parent.glob("histories-py3*.json"))
-    # the version the lock and CI are made on, on both kinds of x86-64 processor
-    assert {"histories-py311-skylakex.json", "histories-py311-haswell.json"} <= set(committed)
+    # the version the lock and CI are made on, on the kinds of x86-64 processor seen
+    expected = {f"histories-py311-{p}.json" for p in ("skylakex-avx512", "haswell-avx2")}
+    assert expected | {"histories-py311-haswell-avx512.json"} <= set(committed)
     for name in committed:
         recorded = golden.load(golden.PATH.parent / name)["versions"]
         python = tuple(int(v) for v in recorded["python"].split(".")[:2])
-        assert name == golden.file_name(python, recorded["blas"].split()[-1]), name
+        platform = f"{recorded['blas'].split()[-1]}-{recorded['numpy_simd']}"
+        assert name == golden.file_name(python, platform), name
 
 
 def test_reports_name_each_numeric_stack_with_its_runs() -> None:
@@ -118,9 +123,27 @@ def test_reports_name_each_numeric_stack_with_its_runs() -> None:
     assert third == "not recorded (1 run)"
 
 
-def test_the_file_is_named_by_the_kernel_the_blas_reports() -> None:
-    from pipelines.versions import blas, blas_architecture
+def test_the_file_is_named_by_the_kernel_the_blas_reports_and_numpys_simd_tier() -> None:
+    from pipelines.versions import blas, blas_architecture, numpy_simd
 
     architecture = blas_architecture()
     assert architecture == "unknown" or blas().split()[-1] == architecture
-    assert golden.PATH.name.endswith(f"-{architecture.lower()}.json")
+    assert numpy_simd() in ("avx512", "avx2", "baseline")
+    assert golden.PATH.name.endswith(f"-{architecture.lower()}-{numpy_simd()}.json")
+
+
+@pytest.mark.slow
+def test_numpys_simd_tier_follows_what_numpy_dispatches_to() -> None:
+    """numpy with its AVX-512 loops switched off (``NPY_DISABLE_CPU_FEATURES``) is another
+    platform: the tier is read from what numpy dispatches, not from the processor's flags."""
+    from pipelines.versions import numpy_simd
+
+    if numpy_simd() != "avx512":
+        pytest.skip("numpy runs no AVX-512 loops on this processor")
+    code = "from pipelines.versions import numpy_simd; print(numpy_simd())"
+    env = {**os.environ, "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR"}
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "avx2"

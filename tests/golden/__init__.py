@@ -1,7 +1,7 @@
 """Golden values: short seeded histories of every method, stored to the last digit.
 
 nevergrad's habit: a tiny seeded run of each method (``SETTINGS``) is kept in
-``tests/golden/histories-py3XX-<kernel>.json``, and ``tests/test_golden.py`` reruns it and
+``tests/golden/histories-py3XX-<kernel>-<simd>.json``, and ``tests/test_golden.py`` reruns it and
 compares every metric of every step exactly, so that a change of any number is a visible
 decision in a diff, not a drift nobody noticed. Regenerate (after a change that is *meant* to
 move numbers) with
@@ -16,13 +16,14 @@ Each method is driven through the Algorithm protocol only (``registry()[name].bu
 records that data set's checksum, so after a change of the default data the test says
 "regenerate" instead of listing a thousand differences. JSON stores a float as its ``repr``,
 which reads back to the identical double; the comparison is by ``float.hex``. The numbers are
-those of this platform's numpy and BLAS, so there is one file per Python minor version and
-BLAS kernel (``file_name``). From 3.12 on the built-in ``sum`` of floats compensates its
-rounding errors, pycma sums with it, and CMA-ES's numbers move in their last digits between
-3.11 and 3.12. OpenBLAS picks its kernels by processor (``SkylakeX`` with AVX-512, ``Haswell``
-with AVX2 only), and numpy its SIMD loops likewise: the same locked versions give other last
-digits on the two. Where no file matches the comparison is skipped, saying which command
-writes one.
+those of this platform's numpy and BLAS, so there is one file per Python minor version, BLAS
+kernel and tier of numpy's SIMD loops (``file_name``). From 3.12 on the built-in ``sum`` of
+floats compensates its rounding errors, pycma sums with it, and CMA-ES's numbers move in their
+last digits between 3.11 and 3.12. OpenBLAS picks its kernels by processor (``SkylakeX`` or
+``Haswell``), and numpy its SIMD loops (``avx512`` or ``avx2``) on its own: an AMD EPYC with
+AVX-512 gets OpenBLAS's ``Haswell`` kernel and numpy's AVX-512 loops, and other last digits than
+an AVX2-only processor with the same kernel. Where no file matches the comparison is skipped,
+saying which command writes one.
 
 The two helpers at the top, ``registry`` and ``dataset_checksum``, are the only places that
 know where the methods are registered and which checksum names the default data set.
@@ -57,17 +58,21 @@ def dataset_checksum() -> str:
 
 
 def kernel() -> str:
-    """This processor's BLAS kernel, as the golden files are named by it (``skylakex``)."""
-    from pipelines.versions import blas_architecture
+    """This processor's BLAS kernel and numpy SIMD tier, as the golden files are named by them
+    (``skylakex-avx512``)."""
+    from pipelines.versions import blas_architecture, numpy_simd
 
-    return blas_architecture().lower()
+    return f"{blas_architecture().lower()}-{numpy_simd()}"
 
 
 def file_name(
-    python: tuple[int, int] = (sys.version_info[0], sys.version_info[1]), blas: str | None = None
+    python: tuple[int, int] = (sys.version_info[0], sys.version_info[1]),
+    platform: str | None = None,
 ) -> str:
-    """The golden file of a Python minor version and BLAS kernel (module docstring: why)."""
-    return f"histories-py{python[0]}{python[1]}-{(kernel() if blas is None else blas).lower()}.json"
+    """The golden file of a Python minor version and a platform, ``<BLAS kernel>-<numpy SIMD
+    tier>`` (module docstring: why; default: this processor's, ``kernel()``)."""
+    name = kernel() if platform is None else platform
+    return f"histories-py{python[0]}{python[1]}-{name.lower()}.json"
 
 
 PATH = Path(__file__).resolve().parent / file_name()
@@ -76,13 +81,14 @@ COMMAND = "python -m tests.golden --write (or: make golden)"
 
 
 def missing() -> str | None:
-    """Why there is nothing to compare with here (no file for this Python minor version and
-    BLAS kernel)."""
+    """Why there is nothing to compare with here (no file for this Python minor version, BLAS
+    kernel and numpy SIMD tier)."""
     if PATH.exists():
         return None
     version = f"{sys.version_info[0]}.{sys.version_info[1]}"
     return (
-        f"no golden values for Python {version} with the {kernel()} BLAS kernel ({NAME}): "
+        f"no golden values for Python {version} with BLAS kernel and numpy SIMD {kernel()} "
+        f"({NAME}): "
         f"{COMMAND} writes them"
     )
 
@@ -195,7 +201,7 @@ def version_note(document: Mapping[str, Any]) -> str:
 
     changed = differences(document.get("versions", {}), versions())
     if not changed:
-        return "same versions and BLAS kernel as the golden file's"
+        return "same versions, BLAS kernel and numpy SIMD as the golden file's"
     return "versions differ from the golden file's: " + ", ".join(changed)
 
 
