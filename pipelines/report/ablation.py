@@ -356,8 +356,8 @@ def provenance_markdown(made: Mapping[str, Any]) -> str:
         + ").",
         f"- Code: runs made at {_counted(commits)}.",
         f"- Numeric stack: BLAS {_counted(made['blas'])}; lock {_counted(made['locks'])}. The "
-        "same seed gives the same numbers on one BLAS kernel with one lock "
-        '(docs/design.md, "Determinism"); on another kernel a run can take another path once '
+        "same seed gives the same numbers on one platform (BLAS kernel and numpy SIMD tier) with "
+        'one lock (docs/design.md, "Determinism"); on another a run can take another path once '
         "last-digit differences change a selection.",
         f"- Command: `{made['command']}` (it resumes; the runs are in `conf/experiment/"
         "ablation15.yaml`).",
