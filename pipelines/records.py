@@ -8,10 +8,10 @@ file does not hold yet. A run is named by
 its report group (``pipelines.report.summary.group_key``: the algorithm, and its variant where
 the run has one) and its seed;
 a row of the file is written only for a run MLflow ended FINISHED. Each row names the code commit,
-the data set (its name and sha256) and the numeric stack (the BLAS kernel and the lock's sha256)
-the run was made with, from the run's MLflow tags: the same seed gives the same numbers only on
-one kernel with one lock (docs/design.md, "Determinism"). A file written before one of these
-columns existed reads it as "" (not known).
+the data set (its name and sha256) and the numeric stack (the BLAS kernel, numpy's SIMD tier
+and the lock's sha256) the run was made with, from the run's MLflow tags: the same seed gives
+the same numbers only on one such platform with one lock (docs/design.md, "Determinism"). A
+file written before one of these columns existed reads it as "" (not known).
 """
 
 from __future__ import annotations
@@ -34,11 +34,14 @@ COLUMNS = [
     "dataset",
     "dataset_sha256",
     "blas",
+    "numpy_simd",
     "lock_sha256",
 ]
 #: Columns a file may lack (written before they existed): read as "", not known.
-OPTIONAL = ("dataset", "dataset_sha256", "blas", "lock_sha256")
+OPTIONAL = ("dataset", "dataset_sha256", "blas", "numpy_simd", "lock_sha256")
 TEXT = ("git_commit", *OPTIONAL)
+#: The MLflow tag behind a column where the two names differ.
+TAGS = {"numpy_simd": "version.numpy_simd"}
 KEY = ["group", "seed"]
 NUMERIC = ("evaluations", "wall_time_s")  # may be empty: a method that does not log them
 

@@ -23,7 +23,11 @@ RULE = {5: -0.13, 6: -0.12, 7: -0.14}
 FEW = {5: -0.20, 6: -0.21, 7: -0.19}  # a factor that moves generation 15 toward -0.2267
 SAME = {5: -0.131, 6: -0.121, 7: -0.139}
 V2 = {"dataset": "v2", "dataset_sha256": "8d1c" + "0" * 60}  # the runs' data set tags
-STACK = {"blas": "openblas 0.3.31 Haswell", "lock_sha256": "26a0" + "0" * 60}  # numeric stack
+STACK = {  # the runs' numeric stack tags
+    "blas": "openblas 0.3.31 Haswell",
+    "version.numpy_simd": "avx512",
+    "lock_sha256": "26a0" + "0" * 60,
+}
 
 
 def _frames() -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -241,8 +245,8 @@ def test_the_page_has_the_finding_the_table_and_the_headroom(tmp_path: Path) -> 
     assert f"- Data set **v2**, sha256 `{V2['dataset_sha256']}` (13 runs)." in page
     assert "- Code: runs made at `abc` (13 runs)." in page
     # the run under way logged no numeric stack: counted apart, not assumed
-    stack = "- Numeric stack: BLAS not recorded (1 run), `openblas 0.3.31 Haswell` (12 runs); lock "
-    assert stack in page
+    stack = "- Numeric stack: BLAS not recorded (1 run), `openblas 0.3.31 Haswell` (12 runs); "
+    assert stack + "numpy SIMD `avx512` (12 runs), not recorded (1 run); lock " in page
     assert "- Command: `make ablation`" in page
     document = json.loads((out / "ablation15.json").read_text())
     assert document["dataset"] == {
@@ -253,6 +257,7 @@ def test_the_page_has_the_finding_the_table_and_the_headroom(tmp_path: Path) -> 
     }
     assert document["commits"] == {"abc": 13} and document["command"] == "make ablation"
     assert document["blas"] == {"not recorded": 1, STACK["blas"]: 12}
+    assert document["numpy_simd"] == {"avx512": 12, "not recorded": 1}
     assert document["locks"] == {"not recorded": 1, STACK["lock_sha256"][:12]: 12}
 
 
@@ -280,7 +285,7 @@ def test_a_record_from_before_the_data_set_columns_reads_and_its_runs_are_counte
     assert made["blas"] == {"not recorded": 4, STACK["blas"]: 9}
     page = ablation.provenance_markdown(made)
     assert "3 more were recorded before the record kept the checksum" in page
-    assert f"BLAS not recorded (4 runs), `{STACK['blas']}` (9 runs); lock `26a000000000` (9" in page
+    assert f"BLAS not recorded (4 runs), `{STACK['blas']}` (9 runs); numpy SIMD `avx512` (9" in page
 
 
 def test_runs_of_two_checksums_get_one_line_and_the_record_is_kept(

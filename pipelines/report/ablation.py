@@ -21,7 +21,7 @@ the machine and its store (the sweep skips the runs the file holds).
 [--out reports/reference] [--record FILE]`` writes ``<experiment>.md`` (the table), ``.csv``
 and ``.json``, and the merged records file. The page and the JSON name what the runs were made
 from: the data set and its sha256 (one for all runs, or an error), the code commits, the BLAS
-kernels and locks, and the command that makes them.
+kernels, numpy SIMD tiers and locks, and the command that makes them.
 """
 
 from __future__ import annotations
@@ -85,6 +85,7 @@ def interval(values: np.ndarray) -> tuple[float, float]:
 def store_rows(runs: pd.DataFrame, history: pd.DataFrame) -> pd.DataFrame:
     """The store's finished runs as records rows (``pipelines.records``): per run and
     generation its group, method, seed, best fitness and size."""
+    runs = runs.rename(columns={tag: column for column, tag in records.TAGS.items()})
     columns = ["run_id", "algorithm", "method", "seed", *records.TEXT]
     rows = history.merge(runs[[c for c in columns if c in runs.columns]], on="run_id")
     for column in records.NUMERIC:
@@ -318,13 +319,14 @@ def findings(table: pd.DataFrame, factors: Sequence[str] = ()) -> str:
 def provenance(rows: pd.DataFrame, experiment: str) -> dict[str, Any]:
     """What the runs of the records ``rows`` were made from: their one data set and its sha256
     (``data.one_dataset``; the runs recorded before the file named it are counted, not
-    assumed), the code commits, BLAS kernels and locks with their run counts, and the
-    command."""
+    assumed), the code commits, BLAS kernels, numpy SIMD tiers and locks with their run
+    counts, and the command."""
     runs = rows.drop_duplicates(records.KEY)
     known = runs[runs["dataset"] != ""]
     name, sha256 = one_dataset(known, experiment) if not known.empty else ("", "")
     commits = collections.Counter(str(c)[:12] or "unknown" for c in runs["git_commit"])
     kernels = collections.Counter(str(b) or NOT_RECORDED for b in runs["blas"])
+    tiers = collections.Counter(str(t) or NOT_RECORDED for t in runs["numpy_simd"])
     locks = collections.Counter(str(s)[:12] or NOT_RECORDED for s in runs["lock_sha256"])
     return {
         "dataset": {
@@ -335,6 +337,7 @@ def provenance(rows: pd.DataFrame, experiment: str) -> dict[str, Any]:
         },
         "commits": dict(sorted(commits.items())),
         "blas": dict(sorted(kernels.items())),
+        "numpy_simd": dict(sorted(tiers.items())),
         "locks": dict(sorted(locks.items())),
         "command": COMMAND,
     }
@@ -355,7 +358,8 @@ def provenance_markdown(made: Mapping[str, Any]) -> str:
         )
         + ").",
         f"- Code: runs made at {_counted(commits)}.",
-        f"- Numeric stack: BLAS {_counted(made['blas'])}; lock {_counted(made['locks'])}. The "
+        f"- Numeric stack: BLAS {_counted(made['blas'])}; numpy SIMD "
+        f"{_counted(made['numpy_simd'])}; lock {_counted(made['locks'])}. The "
         "same seed gives the same numbers on one platform (BLAS kernel and numpy SIMD tier) with "
         'one lock (docs/design.md, "Determinism"); on another a run can take another path once '
         "last-digit differences change a selection.",

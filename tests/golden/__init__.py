@@ -88,8 +88,7 @@ def missing() -> str | None:
     version = f"{sys.version_info[0]}.{sys.version_info[1]}"
     return (
         f"no golden values for Python {version} with BLAS kernel and numpy SIMD {kernel()} "
-        f"({NAME}): "
-        f"{COMMAND} writes them"
+        f"({NAME}): {COMMAND} writes them"
     )
 
 
