@@ -37,6 +37,7 @@ from pipelines.report.history import HISTORY_METRICS
 
 ALGORITHM_ORDER: tuple[str, ...] = (
     "eant2",
+    "eant2_adaptive",
     "fixed_cmaes",
     "neat",
     "jacobian",
@@ -46,6 +47,7 @@ ALGORITHM_ORDER: tuple[str, ...] = (
 )
 LABELS: dict[str, str] = {
     "eant2": "EANT2",
+    "eant2_adaptive": "EANT2, adaptive rule",
     "fixed_cmaes": "fixed topology + CMA-ES",
     "neat": "NEAT",
     "jacobian": "Image Jacobian",

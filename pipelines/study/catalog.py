@@ -55,6 +55,13 @@ ABLATION_SETTLE = (
     "run=eant2_paper_rule,ablation_cap50,ablation_sigma0_0p1,ablation_sigma0_2",
     "seed=8,9",
 )
+#: The adaptive rule at the paper rule's evaluation budget, on seeds 10-14 (its setting was
+#: chosen on the pole's seeds 0-9, none of these).
+ABLATION_ADAPTIVE = ("run=ablation_adaptive_rule", "seed=range(10,15)")
+
+#: The servo loop's adaptive-rule runs (``conf/run/servo_eant2_adaptive.yaml``), on seeds 10-14:
+#: the rule's setting was chosen on the pole's seeds 0-9, none of these.
+SERVO_ADAPTIVE = ("run=servo_eant2_adaptive", "seed=range(10,15)")
 
 STUDIES: dict[str, Study] = {
     s.name: s
@@ -84,7 +91,7 @@ STUDIES: dict[str, Study] = {
             render=ablation.render,
             from_store=_store_records,
             keep=keep_records,
-            sweeps=lambda study: preset_sweeps(study, ABLATION_SETTLE),
+            sweeps=lambda study: preset_sweeps(study, ABLATION_SETTLE, ABLATION_ADAPTIVE),
             time_log="ablation15-time.json",
             skips_recorded=True,
         ),
@@ -116,7 +123,7 @@ STUDIES: dict[str, Study] = {
             render=servo.render,
             from_store=servo.from_store,
             keep=keep_records,
-            sweeps=preset_sweeps,
+            sweeps=lambda study: preset_sweeps(study, SERVO_ADAPTIVE),
             time_log="time.json",
             skips_recorded=True,
         ),

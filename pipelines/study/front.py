@@ -106,6 +106,10 @@ def _pole() -> list[list[str]]:
     return rows
 
 
+#: The servo loop's group of EANT2's adaptive rule (``conf/run/servo_eant2_adaptive.yaml``).
+ADAPTIVE_SERVO = "eant2_adaptive:loop-adaptive"
+
+
 def _servo() -> list[list[str]]:
     closed = pd.read_csv(REFERENCE / "servo_loop" / "closed_loop.csv")
     last = closed[(closed["step"] == closed["step"].max()) & (closed["damping"] == 1.0)]
@@ -115,10 +119,14 @@ def _servo() -> list[list[str]]:
         & (closed["damping"] == 0.5)
         & (closed["step"] == closed["step"].max())
     ]["train_converged"].iloc[0]
+    methods = [("EANT2", "eant2:loop-ff"), ("adaptive rule", ADAPTIVE_SERVO)]
+    shown = [(name, group) for name, group in methods if group in share.index]
+    shown.append(("fixed network", "fixed_cmaes:loop"))
     return [
         [
-            "Trained in the closed loop: tasks converged after 10 steps (EANT2; fixed network)",
-            f"{share['eant2:loop-ff']:.0%}; {share['fixed_cmaes:loop']:.0%}",
+            "Trained in the closed loop: tasks converged after 10 steps "
+            f"({'; '.join(name for name, _ in shown)})",
+            "; ".join(f"{share[group]:.0%}" for _, group in shown),
             f"{goal:.0%} (damped Image Jacobian, the goal)",
             "[servo loop](reports/reference/servo_loop/servo_loop.md)",
         ]

@@ -3,7 +3,8 @@
 ``python -m pipelines.study pole page`` writes ``pole.md`` (per variant a table: our methods,
 then the published rows of ``pipelines.study.pole_published``; per row n, successes within the
 budget, mean / median / sd of the evaluations to solve, generalisation, and one sentence on
-what it shows; then the solutions' robustness, a column per method of ours, and one sentence)
+what it shows; then the solutions' robustness, a column per method of ours, and one sentence;
+then the adaptive rule's lever table, ``pipelines.study.pole_levers``)
 and ``pole.png`` (per variant the ECDF of evaluations to solve: the fraction of a cell's runs
 solved within x evaluations, so a curve ends at its success rate).
 
@@ -35,7 +36,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from eant2.tasks.pole import START_ANGLE
-from pipelines.study import Analysis, Study
+from pipelines.study import Analysis, Study, pole_levers
 from pipelines.study.pole_published import PublishedPole, published
 from pipelines.study.pole_robustness import COLUMNS as ROBUSTNESS_COLUMNS
 from pipelines.study.pole_robustness import COPIES, ROBUSTNESS_FILE, read_robustness
@@ -420,10 +421,14 @@ def robustness_section(robust: pd.DataFrame) -> list[str]:
 
 
 def markdown(
-    stats: pd.DataFrame, figure: str | None = "pole.png", robust: pd.DataFrame | None = None
+    stats: pd.DataFrame,
+    figure: str | None = "pole.png",
+    robust: pd.DataFrame | None = None,
+    levers: pd.DataFrame | None = None,
 ) -> str:
     """The page: per variant its table of our rows and the published ones, then the solutions'
-    robustness (``robustness_stats``; none: the section is left out) (module docstring)."""
+    robustness (``robustness_stats``; none: the section is left out) and the adaptive rule's
+    lever table (``pole_levers``; left out without lever runs) (module docstring)."""
     lines = [
         "# Pole balancing: our methods beside the published numbers",
         "",
@@ -446,7 +451,10 @@ def markdown(
         "upright than ours with velocities, 0.5 deg nearer without. With "
         "velocities EANT2 starts from a linear network (each output on every input) and our "
         "fixed-network CMA-ES and CoSyNE evolve one (Igel 2003's setting); without velocities "
-        "the fixed network is small and fully recurrent. Our NEAT is neat-python's in two "
+        "the fixed network is small and fully recurrent. The adaptive rule's memory-start row "
+        "starts from that network plus one hidden neuron reading every input and its own last "
+        "output (`algorithm.initial_structure=memory`, a user's option), not from EANT2's "
+        "start, so it is never the from-minimal result. Our NEAT is neat-python's in two "
         "settings: Stanley & Miikkulainen's Table 1 (population 150, a fixed compatibility "
         "threshold) on every variant, and the same with the threshold moved each generation "
         "toward a target number of species (10, rtNEAT's rule); the original NEAT's parameter "
@@ -471,6 +479,8 @@ def markdown(
         lines.append("")
     if robust is not None:
         lines += robustness_section(robust)
+    if levers is not None:
+        lines += pole_levers.markdown(levers)
     times = stats[stats["n"] > 0]
     if not times.empty:
         lines += [
@@ -523,6 +533,7 @@ def analyse(runs: pd.DataFrame) -> Analysis:
     figures (``robustness``, ``robustness_findings``) and their summary
     (``robustness_summary``)."""
     stats = cell_stats(runs)
+    levers = pole_levers.lever_table(runs)
     robust = robustness_stats(runs)
     found = robustness_findings(robust)
     ran = stats[stats["successes"] > 0]
@@ -535,12 +546,13 @@ def analyse(runs: pd.DataFrame) -> Analysis:
         for r in stats.to_dict(orient="records")
     }
     return Analysis(
-        {"cells": stats, "robustness": robust, "runs": runs},
+        {"cells": stats, "robustness": robust, "runs": runs, "levers": levers},
         {
             "best": best,
             "success": success,
             "robustness": found,
             "robustness_summary": robustness_summary(found),
+            "levers": pole_levers.lever_findings(levers),
         },
     )
 
@@ -550,5 +562,6 @@ def render(study: Study, analysis: Analysis) -> list[Path]:
     study.out.mkdir(parents=True, exist_ok=True)
     page, png = study.out / "pole.md", study.out / "pole.png"
     ecdf_figure(analysis.tables["runs"]).savefig(png, dpi=120)
-    page.write_text(markdown(analysis.tables["cells"], png.name, analysis.tables["robustness"]))
+    tables = analysis.tables
+    page.write_text(markdown(tables["cells"], png.name, tables["robustness"], tables["levers"]))
     return [page, png]

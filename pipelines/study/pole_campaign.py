@@ -36,6 +36,8 @@ from pipelines.study.pole_runs import (
     CELL_SEEDS,
     CELLS,
     GENOMES,
+    LEVERS,
+    METHODS,
     SEEDS,
     read_runs,
     recorded,
@@ -52,10 +54,20 @@ UNBOUNDED_GENERATIONS = 1_000_000
 NEAT_INPUTS = {"single_pole": 4, "double_pole": 6, "double_pole_no_velocities": 3}
 #: A runs-file method that is not an algorithm's name: (algorithm, its run's ``variant`` tag,
 #: the overrides that select it). ``neat`` is the Table-1 setting (``run=pole_neat_table1``),
-#: ``neat_target`` experiment=pole's own NEAT setting, tagged so that its rows stay apart.
+#: ``neat_target`` experiment=pole's own NEAT setting, tagged so that its rows stay apart;
+#: ``eant2_adaptive_memory`` the adaptive rule from one recurrent hidden neuron.
 LABELS: dict[str, tuple[str, str, tuple[str, ...]]] = {
     "neat": ("neat", "table1", ("run=pole_neat_table1",)),
     "neat_target": ("neat", "target_species", ("variant=target_species",)),
+    "eant2_adaptive_memory": (
+        "eant2_adaptive",
+        "memory_start",
+        ("variant=memory_start", "algorithm.initial_structure=memory"),
+    ),
+    **{
+        lever: ("eant2_adaptive", lever, (f"variant={lever}", *changes))
+        for lever, (_, changes) in LEVERS.items()
+    },
 }
 
 
@@ -154,7 +166,8 @@ def sweeps(study: Study, only: str | None = None, seeds: str | None = None) -> I
 def from_store(store: Store, study: Study) -> tuple[pd.DataFrame, list[str]]:
     """A runs-file row for every FINISHED run of the campaign's experiment that the runs file
     does not hold, ordered by method, variant, seed; each solved run's network exported into
-    ``genomes/<method>-<variant>-seed<S>.json`` (when missing or just recorded). A note counts
+    ``genomes/<method>-<variant>-seed<S>.json`` (when missing or just recorded; not for the lever
+    runs, ``pole_runs.LEVERS``, which only count). A note counts
     the genomes the robustness file does not yet hold, with the command that adds them
     (``robustness_note``: replaying them takes minutes each without velocities, so collecting
     does not wait for it)."""
@@ -171,7 +184,8 @@ def from_store(store: Store, study: Study) -> tuple[pd.DataFrame, list[str]]:
         key = (method_of(tags), tags["dataset"], int(tags["seed"]))
         solved = metrics.get("solved", 0.0) == 1.0
         target = study.out / GENOMES / f"{key[0]}-{key[1]}-seed{key[2]}.json"
-        if solved and (key not in skip or not target.exists()):
+        kept = key[0] in METHODS  # a lever run's network is not kept (nor replayed)
+        if kept and solved and (key not in skip or not target.exists()):
             solved_runs.append((run.info.run_id, target.stem))
         if key in skip:
             continue

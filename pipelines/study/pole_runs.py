@@ -27,16 +27,48 @@ GENOMES = "genomes"
 #: name in a sentence). A method of ours is added here, with its cells below. ``neat`` is
 #: neat-python's NEAT at Stanley & Miikkulainen's Table 1 setting, ``neat_target`` the same NEAT
 #: holding a target number of species (``experiment=pole``'s NEAT setting), ``cosyne`` CoSyNE on
-#: the fixed networks.
+#: the fixed networks; ``eant2_adaptive_memory`` the adaptive rule started from one recurrent
+#: hidden neuron (``algorithm.initial_structure=memory``), a user's option, never the
+#: from-minimal result.
 OURS: dict[str, tuple[str, str]] = {
     "eant2": ("EANT2 (ours)", "EANT2"),
     "eant2_adaptive": ("EANT2, adaptive rule (ours)", "EANT2's adaptive rule"),
+    "eant2_adaptive_memory": (
+        "EANT2, adaptive rule from a memory start (ours)",
+        "the adaptive rule from a memory start",
+    ),
     "fixed_cmaes": ("CMA-ES, fixed network (ours)", "our fixed-network CMA-ES"),
     "neat": ("NEAT, neat-python at Table 1's setting (ours)", "our Table-1 NEAT"),
     "neat_target": ("NEAT, target number of species (ours)", "our target-species NEAT"),
     "cosyne": ("CoSyNE, fixed network (ours)", "our CoSyNE"),
 }
 METHODS = tuple(OURS)
+#: The adaptive rule with one lever taken out or changed, for the page's lever table (without
+#: velocities only, against the full rule and the paper rule): runs-file key -> (what it
+#: changes, the overrides that make it from ``algorithm=eant2_adaptive``).
+LEVERS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "lever_no_racing": ("no racing", ("algorithm.race_iterations=null",)),
+    "lever_no_continue": (
+        "no running on of a parent still improving",
+        ("algorithm.continue_improving=false",),
+    ),
+    "lever_no_inherit": ("no inheritance (sigma0 on every weight)", ("algorithm.inherit=false",)),
+    "lever_scaled": (
+        "step sizes scaled to each weight instead of inherited",
+        ("algorithm.inherit=false", "algorithm.step_sizes=scaled"),
+    ),
+    "lever_no_memory": ("no memory operator", ("algorithm.mutation_add_memory=0",)),
+    "lever_saddle": (
+        "a new neuron's input weights 0 (the paper's saddle)",
+        ("algorithm.mutation_subnetwork_input_sd=0",),
+    ),
+    "lever_two_runs": (
+        "two CMA-ES runs per child (the paper's)",
+        ("algorithm.cma_runs_per_child=2",),
+    ),
+}
+#: Every method the runs file may hold: ours on the page's tables, then the lever runs.
+RUN_METHODS = (*METHODS, *LEVERS)
 NAMES = {key: name for key, (name, _) in OURS.items()}
 SHORT = {key: short for key, (_, short) in OURS.items()}
 VARIANTS = ("single_pole", "double_pole", "double_pole_no_velocities")
@@ -71,13 +103,22 @@ CELLS: tuple[tuple[str, str], ...] = (
     ("eant2_adaptive", "single_pole"),
     ("eant2_adaptive", "double_pole"),
     ("eant2_adaptive", "double_pole_no_velocities"),
+    ("eant2_adaptive_memory", "single_pole"),
+    ("eant2_adaptive_memory", "double_pole"),
+    ("eant2_adaptive_memory", "double_pole_no_velocities"),
+    *((lever, "double_pole_no_velocities") for lever in LEVERS),
 )
 #: Cells that run other seeds than ``SEEDS``: NEAT without velocities 20, as Stanley &
-#: Miikkulainen's Table 2; EANT2's adaptive rule 10-59, since its setting was chosen on seeds
-#: 0-9 (docs/design.md, "The adaptive rule").
+#: Miikkulainen's Table 2; EANT2's adaptive rule (from either start) 10-59, since its setting
+#: was chosen on seeds 0-9 (docs/design.md, "The adaptive rule"), and so do its lever runs.
 CELL_SEEDS: dict[tuple[str, str], range] = {
     ("neat_target", "double_pole_no_velocities"): range(20),
-    **{("eant2_adaptive", variant): range(10, 60) for variant in VARIANTS},
+    **{
+        (method, variant): range(10, 60)
+        for method in ("eant2_adaptive", "eant2_adaptive_memory")
+        for variant in VARIANTS
+    },
+    **{(lever, "double_pole_no_velocities"): range(10, 60) for lever in LEVERS},
 }
 #: Every seed a cell may run.
 ALL_SEEDS = range(
@@ -120,7 +161,7 @@ def read_runs(path: Path) -> pd.DataFrame:
     missing = [c for c in COLUMNS if c not in frame.columns]
     if missing:
         raise RunsFileError(f"{path}: not a runs file (missing columns: {', '.join(missing)})")
-    unknown = sorted(set(frame["method"]) - set(METHODS)) + sorted(
+    unknown = sorted(set(frame["method"]) - set(RUN_METHODS)) + sorted(
         set(frame["variant"]) - set(VARIANTS)
     )
     if unknown:
