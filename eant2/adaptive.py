@@ -28,7 +28,10 @@ for generation):
   neuron that reads its own last output; both apply on episodic tasks only;
 - ``mutation_subnetwork_input_sd``: a new neuron's input weights drawn, not 0, so it does not
   start at the saddle where its input and output weights must both move at once (its output
-  weight stays 0: the child still computes its parent's function).
+  weight stays 0: the child still computes its parent's function);
+- ``restarts`` (off by default): a structure whose run stalled at a poor optimum is searched
+  again from scratch, as the fixed network's IPOP restarts do, instead of only through children
+  that start from that optimum.
 
 The settings, what each lever measured and what was tried and dropped: docs/design.md, "The
 adaptive rule".
@@ -67,7 +70,9 @@ class AdaptiveParams(EANT2Params):
     when its fitness exceeds the parent's by more than this fraction of the parent's magnitude.
     ``inherit_min_std``: inherited (and ``scaled``) step sizes are raised to at least this, so a
     converged parent does not freeze its child's shared weights. ``step_relative``: the scale of
-    ``step_sizes="scaled"``.
+    ``step_sizes="scaled"``. ``restarts``: per generation, that many of the best individuals
+    not run on (``continue_improving``) get a fresh CMA-ES run on their own structure beside their
+    children, from zero weights with ``sigma0`` on every weight (off by default).
     """
 
     cma_runs_per_child: int = 1
@@ -85,6 +90,7 @@ class AdaptiveParams(EANT2Params):
     inherit_min_std: float = 0.05
     step_sizes: str = "uniform"
     step_relative: float = 0.2
+    restarts: int = 0
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -98,6 +104,7 @@ class AdaptiveParams(EANT2Params):
         if self.cma_stagnation_iterations is not None:
             _check_int("cma_stagnation_iterations", self.cma_stagnation_iterations, 1)
         _check_int("inherit_runs", self.inherit_runs, 1)
+        _check_int("restarts", self.restarts, 0)
         if self.inherit_runs > self.cma_runs_per_child:
             raise ValueError(
                 f"AdaptiveParams.inherit_runs={self.inherit_runs} exceeds "
@@ -226,6 +233,7 @@ class AdaptiveEANT2(EANT2):
             mutation = self.mutation_for(state.task)
             children = spawn_children(explore, per, mutation_rng(state.entropy, g), mutation)
             origins = [ind for ind in explore for _ in range(per)]
+        restart = list(explore[: p.restarts]) if g > 0 else []  # the population is ranked
         carried: Sequence[Individual] = parents
         if p.exploit_population:  # the parents again, as new structures (EANT2's switch)
             children, origins = (
@@ -238,7 +246,9 @@ class AdaptiveEANT2(EANT2):
             carried = ()
         racing = self.racing and g > 0 and bool(children)
         length = self._race_length(state)
-        first = self._first_round(state, children, origins, exploit, length if racing else None)
+        first = self._first_round(
+            state, children, origins, exploit, length if racing else None, restart
+        )
         results = self._executor_for(state.task).map([j.job for j in first])
         done = self._solved_in(state, first, results, state.evaluations)
         rounds = [(first, results)]
@@ -272,6 +282,7 @@ class AdaptiveEANT2(EANT2):
             "raced": float(len(children) if racing else 0),
             "race_winners": float(winners),
             "race_iterations": float(length if racing else 0),
+            **({"restarted": float(len(restart))} if p.restarts else {}),
         }
         if not isinstance(state.task, EpisodicTask):
             return new_state, metrics
@@ -293,10 +304,11 @@ class AdaptiveEANT2(EANT2):
         origins: Sequence[Individual | None],
         exploit: Sequence[Individual],
         race: int | None,
+        restart: Sequence[Individual] = (),
     ) -> list[_Job]:
-        """Children (raced for ``race`` iterations, or run in full) and then the improving
-        individuals run on; job ``i * runs + r`` is child ``i``'s run ``r``, as in the
-        paper's rule."""
+        """Children (raced for ``race`` iterations, or run in full), the improving individuals
+        run on, then the ``restart`` individuals' fresh runs (full runs, selected as children);
+        job ``i * runs + r`` is child ``i``'s run ``r``, as in the paper's rule."""
         runs = self.params.cma_runs_per_child
         racing = race is not None
         settings = self.full
@@ -320,6 +332,13 @@ class AdaptiveEANT2(EANT2):
                 ind.genome, seed, self.full, state.generation, len(children) + k, 0, ind.covariance
             )
             jobs.append(_Job(job, "exploit", ind, len(children) + k))
+        base += len(exploit)
+        for k, ind in enumerate(restart):
+            seed = job_seed(state.entropy, state.generation, base + k)
+            fresh = ind.genome.with_weights(np.zeros(len(ind.genome.weights)))
+            index = len(children) + len(exploit) + k
+            job = OptimiseJob(fresh, seed, self.full, state.generation, index, 0)
+            jobs.append(_Job(job, "child", ind, index))
         return jobs
 
     def _race_length(self, state: EANT2State) -> int:
@@ -340,6 +359,8 @@ class AdaptiveEANT2(EANT2):
         for structure, (job, result) in self._best_runs(first, results, "child").items():
             parent = job.origin
             assert parent is not None
+            if not job.raced:  # a restart: a full run already
+                continue
             threshold = parent.fitness + p.race_margin * abs(parent.fitness)
             if not result.fitness > threshold or result.stop_reason == STD_TOL:
                 continue

@@ -103,6 +103,27 @@ def test_an_individual_still_improving_is_run_on_instead_of_mutated() -> None:
     assert second["evaluations"] > first["evaluations"]
 
 
+def test_a_restart_searches_a_stalled_structure_again_from_zero_weights() -> None:
+    params = AdaptiveParams(population_size=4, cma_max_iterations=40, restarts=1)
+    algo = AdaptiveEANT2(params)
+    state = algo.init(Line(), np.random.default_rng(3))
+    state, _ = algo.step(state)
+    explore = [ind for ind in state.population if not ind.improving]
+    jobs = algo._first_round(state, [], [], [], None, explore[:1])
+    (job,) = jobs
+    assert job.kind == "child" and not job.raced and job.origin is explore[0]
+    assert job.job.covariance is None  # sigma0 on every weight
+    assert not np.any(job.job.genome.weights)
+    assert job.job.genome.structure_key() == explore[0].genome.structure_key()
+    history = _history(algo, Line(), 3, 4)
+    assert [h["restarted"] for h in history] == [0.0, 1.0, 1.0, 1.0]
+    assert history[-1]["best_fitness"] >= history[0]["best_fitness"]
+    off = _history(
+        AdaptiveEANT2(AdaptiveParams(population_size=4, cma_max_iterations=40)), Line(), 3, 4
+    )
+    assert "restarted" not in off[-1]  # off by default: the rule's runs as before
+
+
 def test_children_start_from_their_parents_search_distribution() -> None:
     algo = AdaptiveEANT2(AdaptiveParams(population_size=4, cma_max_iterations=40))
     state = algo.init(Square(), np.random.default_rng(2))
@@ -188,6 +209,7 @@ def test_bad_settings_are_one_line() -> None:
         ({"step_sizes": "big"}, "step_sizes must be one of"),
         ({"race_margin": -1.0}, "race_margin must be a finite number"),
         ({"exploit_population": True}, "choose one"),
+        ({"restarts": -1}, "restarts must be an integer >= 0"),
     ]
     for values, message in cases:
         with pytest.raises(ValueError, match=message) as info:

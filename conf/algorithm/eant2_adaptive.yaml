@@ -46,6 +46,9 @@ inherit_min_std: 0.05
 # step_relative times its magnitude, at least inherit_min_std)
 step_sizes: uniform
 step_relative: 0.2
+# restarts (off: 0): per generation, that many of the best individuals not run on get a fresh
+# CMA-ES run on their own structure (zero weights, sigma0 on every weight) beside their children
+restarts: 0
 # structural mutation: the paper's four operators, and on episodic tasks recurrent connections
 # and memory neurons (a hidden neuron reading its own last output); off on a one-step task
 mutation_add_subnetwork: 0.25

@@ -55,7 +55,8 @@ NEAT_INPUTS = {"single_pole": 4, "double_pole": 6, "double_pole_no_velocities": 
 #: A runs-file method that is not an algorithm's name: (algorithm, its run's ``variant`` tag,
 #: the overrides that select it). ``neat`` is the Table-1 setting (``run=pole_neat_table1``),
 #: ``neat_target`` experiment=pole's own NEAT setting, tagged so that its rows stay apart;
-#: ``eant2_adaptive_memory`` the adaptive rule from one recurrent hidden neuron.
+#: ``eant2_adaptive_memory`` the adaptive rule from one recurrent hidden neuron (and with one
+#: restart a generation, ``eant2_adaptive_memory_restarts``).
 LABELS: dict[str, tuple[str, str, tuple[str, ...]]] = {
     "neat": ("neat", "table1", ("run=pole_neat_table1",)),
     "neat_target": ("neat", "target_species", ("variant=target_species",)),
@@ -63,6 +64,15 @@ LABELS: dict[str, tuple[str, str, tuple[str, ...]]] = {
         "eant2_adaptive",
         "memory_start",
         ("variant=memory_start", "algorithm.initial_structure=memory"),
+    ),
+    "eant2_adaptive_memory_restarts": (
+        "eant2_adaptive",
+        "memory_start_restarts",
+        (
+            "variant=memory_start_restarts",
+            "algorithm.initial_structure=memory",
+            "algorithm.restarts=1",
+        ),
     ),
     **{
         lever: ("eant2_adaptive", lever, (f"variant={lever}", *changes))
@@ -107,6 +117,9 @@ def overrides(
         "tracking.writer=inline",  # no writer process per job: a run's steps are few
         "resume=true",
         f"hydra.sweep.dir={root / method / variant}",
+        # in a cell's directory only the seed varies: a job's directory (its checkpoint) is named
+        # for it, not for every override, whose names outgrow a file name's 255 bytes
+        "hydra.sweep.subdir=seed${seed}",
     ]
 
 

@@ -29,13 +29,18 @@ GENOMES = "genomes"
 #: holding a target number of species (``experiment=pole``'s NEAT setting), ``cosyne`` CoSyNE on
 #: the fixed networks; ``eant2_adaptive_memory`` the adaptive rule started from one recurrent
 #: hidden neuron (``algorithm.initial_structure=memory``), a user's option, never the
-#: from-minimal result.
+#: from-minimal result; ``eant2_adaptive_memory_restarts`` the same with one restart a
+#: generation (``algorithm.restarts=1``; docs/design.md, "The adaptive rule").
 OURS: dict[str, tuple[str, str]] = {
     "eant2": ("EANT2 (ours)", "EANT2"),
     "eant2_adaptive": ("EANT2, adaptive rule (ours)", "EANT2's adaptive rule"),
     "eant2_adaptive_memory": (
         "EANT2, adaptive rule from a memory start (ours)",
         "the adaptive rule from a memory start",
+    ),
+    "eant2_adaptive_memory_restarts": (
+        "EANT2, adaptive rule from a memory start, with restarts (ours)",
+        "the adaptive rule from a memory start with restarts",
     ),
     "fixed_cmaes": ("CMA-ES, fixed network (ours)", "our fixed-network CMA-ES"),
     "neat": ("NEAT, neat-python at Table 1's setting (ours)", "our Table-1 NEAT"),
@@ -61,6 +66,10 @@ LEVERS: dict[str, tuple[str, tuple[str, ...]]] = {
     "lever_saddle": (
         "a new neuron's input weights 0 (the paper's saddle)",
         ("algorithm.mutation_subnetwork_input_sd=0",),
+    ),
+    "lever_restarts": (
+        "one restart a generation added (restarts=1)",
+        ("algorithm.restarts=1",),
     ),
     "lever_two_runs": (
         "two CMA-ES runs per child (the paper's)",
@@ -106,6 +115,9 @@ CELLS: tuple[tuple[str, str], ...] = (
     ("eant2_adaptive_memory", "single_pole"),
     ("eant2_adaptive_memory", "double_pole"),
     ("eant2_adaptive_memory", "double_pole_no_velocities"),
+    ("eant2_adaptive_memory_restarts", "single_pole"),
+    ("eant2_adaptive_memory_restarts", "double_pole"),
+    ("eant2_adaptive_memory_restarts", "double_pole_no_velocities"),
     *((lever, "double_pole_no_velocities") for lever in LEVERS),
 )
 #: Cells that run other seeds than ``SEEDS``: NEAT without velocities 20, as Stanley &
@@ -115,7 +127,7 @@ CELL_SEEDS: dict[tuple[str, str], range] = {
     ("neat_target", "double_pole_no_velocities"): range(20),
     **{
         (method, variant): range(10, 60)
-        for method in ("eant2_adaptive", "eant2_adaptive_memory")
+        for method in ("eant2_adaptive", "eant2_adaptive_memory", "eant2_adaptive_memory_restarts")
         for variant in VARIANTS
     },
     **{(lever, "double_pole_no_velocities"): range(10, 60) for lever in LEVERS},
