@@ -32,6 +32,9 @@ for generation):
 - ``restarts`` (off by default): a structure whose run stalled at a poor optimum is searched
   again from scratch, as the fixed network's IPOP restarts do, instead of only through children
   that start from that optimum.
+- ``fresh_memory`` (off by default): a child that adds memory (a recurrent connection) is
+  searched from scratch in one full run instead of raced from its parent's optimum, which a
+  controller without memory reached and which a controller with memory rarely shares.
 
 The settings, what each lever measured and what was tried and dropped: docs/design.md, "The
 adaptive rule".
@@ -73,6 +76,8 @@ class AdaptiveParams(EANT2Params):
     ``step_sizes="scaled"``. ``restarts``: per generation, that many of the best individuals
     not run on (``continue_improving``) get a fresh CMA-ES run on their own structure beside their
     children, from zero weights with ``sigma0`` on every weight (off by default).
+    ``fresh_memory``: a child with more recurrent connections than its parent (new memory) is
+    not raced from its parent's optimum but searched from scratch, as a restart (off by default).
     """
 
     cma_runs_per_child: int = 1
@@ -91,6 +96,7 @@ class AdaptiveParams(EANT2Params):
     step_sizes: str = "uniform"
     step_relative: float = 0.2
     restarts: int = 0
+    fresh_memory: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -125,7 +131,7 @@ class AdaptiveParams(EANT2Params):
                 raise ValueError(
                     f"AdaptiveParams.{name} must be a finite number >= 0, got {value!r}"
                 )
-        for name in ("continue_improving", "inherit"):
+        for name in ("continue_improving", "inherit", "fresh_memory"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"AdaptiveParams.{name} must be true or false")
         if self.step_sizes not in STEP_SIZES:
@@ -317,14 +323,17 @@ class AdaptiveEANT2(EANT2):
         jobs: list[_Job] = []
         for i, (child, origin) in enumerate(zip(children, origins, strict=True)):
             covariance = self._start(child, origin)
-            run_settings = settings
+            run_settings, raced = settings, racing
+            if self._fresh(child, origin):
+                child = child.with_weights(np.zeros(len(child.weights)))
+                covariance, run_settings, raced = None, self.full, False
             for r in range(runs):
                 seed = job_seed(state.entropy, state.generation, i * runs + r)
                 if r == self.params.inherit_runs and self.params.inherit and origin is not None:
                     covariance = None  # the child's other runs: wide_sigma on every weight
                     run_settings = dataclasses.replace(settings, sigma0=self.params.wide_sigma)
                 job = OptimiseJob(child, seed, run_settings, state.generation, i, r, covariance)
-                jobs.append(_Job(job, "child", origin, i, racing))
+                jobs.append(_Job(job, "child", origin, i, raced))
         base = len(children) * runs
         for k, ind in enumerate(exploit):
             seed = job_seed(state.entropy, state.generation, base + k)
@@ -340,6 +349,12 @@ class AdaptiveEANT2(EANT2):
             job = OptimiseJob(fresh, seed, self.full, state.generation, index, 0)
             jobs.append(_Job(job, "child", ind, index))
         return jobs
+
+    def _fresh(self, child: Genome, origin: Individual | None) -> bool:
+        """Whether ``child`` is searched from scratch (``fresh_memory``: it has new memory)."""
+        if not self.params.fresh_memory or origin is None:
+            return False
+        return child.count("recurrent") > origin.genome.count("recurrent")
 
     def _race_length(self, state: EANT2State) -> int:
         """This generation's race length (``race_iterations``, doubled after a generation

@@ -124,6 +124,26 @@ def test_a_restart_searches_a_stalled_structure_again_from_zero_weights() -> Non
     assert "restarted" not in off[-1]  # off by default: the rule's runs as before
 
 
+def test_fresh_memory_searches_a_child_with_new_memory_from_scratch_in_one_full_run() -> None:
+    task = load_task(dataset="double_pole_no_velocities")
+    params = AdaptiveParams(population_size=4, cma_max_iterations=30, fresh_memory=True)
+    algo = AdaptiveEANT2(params)
+    state = algo.init(task, np.random.default_rng(0))
+    state, _ = algo.step(state)
+    parent = state.population[0]
+    rng = np.random.default_rng(1)
+    memory = eant2.mutation.add_memory(parent.genome, rng, algo.mutation)
+    bias = eant2.mutation.add_bias(parent.genome, rng)
+    jobs = algo._first_round(state, [memory, bias], [parent, parent], [], 5)
+    fresh, raced = jobs
+    assert not fresh.raced and fresh.job.covariance is None and not np.any(fresh.job.genome.weights)
+    assert fresh.job.settings.max_iterations == params.cma_max_iterations  # a full run
+    assert raced.raced and raced.job.settings.max_iterations == 5
+    assert raced.job.covariance is not None  # inherited, as without the lever
+    off = AdaptiveEANT2(dataclasses.replace(params, fresh_memory=False))
+    assert all(j.raced for j in off._first_round(state, [memory], [parent], [], 5))
+
+
 def test_children_start_from_their_parents_search_distribution() -> None:
     algo = AdaptiveEANT2(AdaptiveParams(population_size=4, cma_max_iterations=40))
     state = algo.init(Square(), np.random.default_rng(2))

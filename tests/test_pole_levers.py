@@ -44,11 +44,21 @@ def test_each_lever_is_set_beside_the_full_rule_on_the_seeds_it_holds() -> None:
             "eant2_adaptive": [1000, 2000, 3000, 4000],
             "lever_no_racing": [5000, None],  # seeds 10-11 only, one unsolved
             "lever_no_memory": [500, 1000, 1500, 2000],
+            "eant2_adaptive_fresh": [900, 900, 900, 900, 100],  # seed 14: no lever ran it
             "eant2": [50_000, 40_000, 30_000, 20_000],
         }
     )
     table = pole_levers.lever_table(runs).set_index("method")
-    assert list(table.index) == ["eant2_adaptive", "lever_no_racing", "lever_no_memory", "eant2"]
+    order = [
+        "eant2_adaptive",
+        "lever_no_racing",
+        "lever_no_memory",
+        "eant2_adaptive_fresh",
+        "eant2",
+    ]
+    assert list(table.index) == order
+    fresh = table.loc["eant2_adaptive_fresh"]  # a changed rule, on the lever runs' seeds only
+    assert (fresh["n"], fresh["expected"], fresh["difference"]) == (4, 900, 900 - 2500)
     racing = table.loc["lever_no_racing"]
     assert (racing["n"], racing["solved"], racing["seeds"]) == (2, 1, "10-11")
     # ERT: 5,000 + the budget over one solution; the difference against the full rule's 1,000
@@ -62,8 +72,8 @@ def test_each_lever_is_set_beside_the_full_rule_on_the_seeds_it_holds() -> None:
     assert math.isnan(table.loc["eant2_adaptive", "difference"])
     found = pole_levers.lever_findings(table.reset_index())
     assert found["most"] == "lever_no_racing"
-    assert found["closest"] == "lever_no_memory"
-    assert found["goal_ratios"]["CoSyNE (published)"] == pytest.approx(1250 / 3416)
+    assert found["closest"] == "eant2_adaptive_fresh"
+    assert found["goal_ratios"]["CoSyNE (published)"] == pytest.approx(900 / 3416)
 
 
 def test_without_lever_runs_the_page_has_no_lever_section() -> None:

@@ -60,6 +60,11 @@ NEAT_INPUTS = {"single_pole": 4, "double_pole": 6, "double_pole_no_velocities": 
 LABELS: dict[str, tuple[str, str, tuple[str, ...]]] = {
     "neat": ("neat", "table1", ("run=pole_neat_table1",)),
     "neat_target": ("neat", "target_species", ("variant=target_species",)),
+    "eant2_adaptive_fresh": (
+        "eant2_adaptive",
+        "fresh_memory",
+        ("variant=fresh_memory", "algorithm.fresh_memory=true"),
+    ),
     "eant2_adaptive_memory": (
         "eant2_adaptive",
         "memory_start",

@@ -23,6 +23,9 @@ from pipelines.study.pole_runs import BUDGETS, LEVERS, within_budget
 
 VARIANT = "double_pole_no_velocities"
 FULL, PAPER = "eant2_adaptive", "eant2"
+#: Methods of the pole page that are the full rule with one lever changed, set in the table on
+#: the lever runs' seeds (their own cells run every seed): runs-file key -> what it changes.
+CHANGED = {"eant2_adaptive_fresh": "a child with new memory searched from scratch (fresh_memory)"}
 #: The goals on this variant: the fixed network's mean on seeds 0-49 (the pole page's row) and
 #: CoSyNE's published mean (Gomez, Schmidhuber & Miikkulainen 2008).
 GOALS = {"fixed network (ours)": 3935, "CoSyNE (published)": 3416}
@@ -59,9 +62,10 @@ def _seeds(seeds: list[int]) -> str:
 
 
 def lever_table(runs: pd.DataFrame) -> pd.DataFrame:
-    """One row per lever run cell with runs, after the full rule and before the paper rule, each
-    on the seeds that cell holds (the full rule's and the paper rule's rows: on every seed some
-    lever cell holds); empty (``COLUMNS``) when no lever run is recorded."""
+    """One row per lever run cell with runs, after the full rule and before ``CHANGED`` and the
+    paper rule, each on the seeds that cell holds (the full rule's, ``CHANGED``'s and the paper
+    rule's rows: on every seed some lever cell holds); empty (``COLUMNS``) when no lever run is
+    recorded."""
     runs = runs[runs["variant"] == VARIANT]
     levers = runs[runs["method"].isin(list(LEVERS))]
     if levers.empty:
@@ -70,7 +74,8 @@ def lever_table(runs: pd.DataFrame) -> pd.DataFrame:
     rows: list[dict[str, Any]] = []
     names = {FULL: "none: the full rule", PAPER: "all: the paper's rule"}
     names.update({k: change for k, (change, _) in LEVERS.items()})
-    for method in (FULL, *LEVERS, PAPER):
+    names.update(CHANGED)
+    for method in (FULL, *LEVERS, *CHANGED, PAPER):
         own = levers[levers["method"] == method]
         seeds = sorted(int(s) for s in own["seed"]) if method in LEVERS else every
         if not seeds:
@@ -103,10 +108,12 @@ def lever_findings(table: pd.DataFrame) -> dict[str, Any]:
     """The lever whose removal costs the most (``most``), any whose removal saves evaluations
     with p < 0.05 (``harmful``), the lowest expected of any row (``closest``) and its ratio to
     each goal (``GOALS``); empty without lever runs."""
-    levers = table[table["method"].isin(list(LEVERS))]
+    levers = table[table["method"].isin([*LEVERS, *CHANGED])]
     if levers.empty:
         return {}
-    most = levers.loc[levers["difference"].idxmax()]
+    out = levers[levers["method"].isin(list(LEVERS))]  # taken out, not ``CHANGED``
+    out = out if not out.empty else levers
+    most = out.loc[out["difference"].idxmax()]
     harmful = levers[(levers["difference"] < 0) & (levers["p"] < 0.05)]
     rules = table[table["method"] != PAPER]
     closest = rules.loc[rules["expected"].idxmin()]

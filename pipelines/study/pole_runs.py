@@ -29,11 +29,17 @@ GENOMES = "genomes"
 #: holding a target number of species (``experiment=pole``'s NEAT setting), ``cosyne`` CoSyNE on
 #: the fixed networks; ``eant2_adaptive_memory`` the adaptive rule started from one recurrent
 #: hidden neuron (``algorithm.initial_structure=memory``), a user's option, never the
-#: from-minimal result; ``eant2_adaptive_memory_restarts`` the same with one restart a
+#: from-minimal result; ``eant2_adaptive_fresh`` the rule from the minimal start with
+#: ``algorithm.fresh_memory=true`` (a child with new memory searched from scratch, not raced);
+#: ``eant2_adaptive_memory_restarts`` the same with one restart a
 #: generation (``algorithm.restarts=1``; docs/design.md, "The adaptive rule").
 OURS: dict[str, tuple[str, str]] = {
     "eant2": ("EANT2 (ours)", "EANT2"),
     "eant2_adaptive": ("EANT2, adaptive rule (ours)", "EANT2's adaptive rule"),
+    "eant2_adaptive_fresh": (
+        "EANT2, adaptive rule with fresh memory (ours)",
+        "the adaptive rule with fresh memory",
+    ),
     "eant2_adaptive_memory": (
         "EANT2, adaptive rule from a memory start (ours)",
         "the adaptive rule from a memory start",
@@ -112,6 +118,9 @@ CELLS: tuple[tuple[str, str], ...] = (
     ("eant2_adaptive", "single_pole"),
     ("eant2_adaptive", "double_pole"),
     ("eant2_adaptive", "double_pole_no_velocities"),
+    ("eant2_adaptive_fresh", "single_pole"),
+    ("eant2_adaptive_fresh", "double_pole"),
+    ("eant2_adaptive_fresh", "double_pole_no_velocities"),
     ("eant2_adaptive_memory", "single_pole"),
     ("eant2_adaptive_memory", "double_pole"),
     ("eant2_adaptive_memory", "double_pole_no_velocities"),
@@ -127,7 +136,12 @@ CELL_SEEDS: dict[tuple[str, str], range] = {
     ("neat_target", "double_pole_no_velocities"): range(20),
     **{
         (method, variant): range(10, 60)
-        for method in ("eant2_adaptive", "eant2_adaptive_memory", "eant2_adaptive_memory_restarts")
+        for method in (
+            "eant2_adaptive",
+            "eant2_adaptive_fresh",
+            "eant2_adaptive_memory",
+            "eant2_adaptive_memory_restarts",
+        )
         for variant in VARIANTS
     },
     **{(lever, "double_pole_no_velocities"): range(10, 60) for lever in LEVERS},
