@@ -81,6 +81,15 @@ def _levers() -> list[list[str]]:
     ]
 
 
+#: The pole page's methods on the front page: (runs-file key, name).
+POLE_ROWS = (
+    ("eant2", "EANT2"),
+    ("eant2_adaptive", "EANT2's adaptive rule"),
+    ("eant2_adaptive_fresh", "Adaptive rule, fresh memory"),
+    ("eant2_adaptive_memory_restarts", "Adaptive rule, memory start + restarts"),
+)
+
+
 def _pole() -> list[list[str]]:
     from pipelines.study import pole
     from pipelines.study.pole_published import published
@@ -89,9 +98,11 @@ def _pole() -> list[list[str]]:
     rows = []
     for variant in ("double_pole", "double_pole_no_velocities"):
         best = min(published(variant), key=lambda p: p.evaluations)
-        for method, name in (("eant2", "EANT2"), ("eant2_adaptive", "EANT2's adaptive rule")):
+        for method, name in POLE_ROWS:
             chosen = cells[(cells["variant"] == variant) & (cells["method"] == method)]
-            if chosen.empty or (method == "eant2_adaptive" and variant == "double_pole"):
+            if chosen.empty or not chosen.iloc[0]["n"]:
+                continue
+            if method != "eant2" and variant == "double_pole":
                 continue  # the adaptive rule is shown where it was made to help: no velocities
             mine = chosen.iloc[0]
             rows.append(

@@ -81,6 +81,8 @@ def lever_table(runs: pd.DataFrame) -> pd.DataFrame:
         if not seeds:
             continue
         cell = runs[(runs["method"] == method) & runs["seed"].isin(seeds)].sort_values("seed")
+        if cell.empty:
+            continue
         full = runs[(runs["method"] == FULL) & runs["seed"].isin(seeds)]
         values, base = charged(cell), charged(full)
         test = compare.compare_samples(values, base) if method != FULL else None
@@ -163,8 +165,10 @@ def markdown(table: pd.DataFrame) -> list[str]:
     harmful = found["harmful"]
     ratios = found["goal_ratios"]
     closest = names[found["closest"]]
+    most = table.set_index("method").loc[found["most"]]
     sentence = (
-        f"Taking out {names[found['most']]} costs the most. "
+        f"The costliest change is {names[found['most']]}: "
+        f"{most['difference']:,.0f} more evaluations per run on average (p = {most['p']:.3g}). "
         + (
             "Changing " + ", ".join(names[m] for m in harmful) + " saves evaluations (p < 0.05). "
             if harmful
