@@ -49,6 +49,9 @@ step_relative: 0.2
 # restarts (off: 0): per generation, that many of the best individuals not run on get a fresh
 # CMA-ES run on their own structure (zero weights, sigma0 on every weight) beside their children
 restarts: 0
+# fresh_memory (off): a child with more recurrent connections than its parent (new memory) is
+# searched from scratch (zero weights, sigma0 on every weight, a full run) instead of raced
+fresh_memory: false
 # structural mutation: the paper's four operators, and on episodic tasks recurrent connections
 # and memory neurons (a hidden neuron reading its own last output); off on a one-step task
 mutation_add_subnetwork: 0.25

@@ -59,9 +59,10 @@ ABLATION_SETTLE = (
 #: chosen on the pole's seeds 0-9, none of these).
 ABLATION_ADAPTIVE = ("run=ablation_adaptive_rule", "seed=range(10,15)")
 
-#: The servo loop's adaptive-rule runs (``conf/run/servo_eant2_adaptive.yaml``), on seeds 10-14:
+#: The servo loop's adaptive-rule runs (``conf/run/servo_eant2_adaptive.yaml``, and with
+#: ``fresh_memory``: ``servo_eant2_adaptive_fresh.yaml``), on seeds 10-14:
 #: the rule's setting was chosen on the pole's seeds 0-9, none of these.
-SERVO_ADAPTIVE = ("run=servo_eant2_adaptive", "seed=range(10,15)")
+SERVO_ADAPTIVE = ("run=servo_eant2_adaptive,servo_eant2_adaptive_fresh", "seed=range(10,15)")
 
 STUDIES: dict[str, Study] = {
     s.name: s
