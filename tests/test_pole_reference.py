@@ -1,7 +1,8 @@
-"""The committed pole runs are what they say: every solved run of the runs file has its network
-kept beside it, and the networks replay as solutions (``python -m eant2.evaluate GENOME --task
-VARIANT``): the first seed of each cell, generalisation included without velocities, by the
-same code a user runs (NEAT's as its runs ran them, by neat-python's ``RecurrentNetwork``)."""
+"""The committed pole runs are what they say: every solved run of a method on the page has its
+network kept beside it (the lever runs, which only count, keep none), and the networks replay
+as solutions (``python -m eant2.evaluate GENOME --task VARIANT``): the first seed of each cell,
+generalisation included without velocities, by the same code a user runs (NEAT's as its runs
+ran them, by neat-python's ``RecurrentNetwork``)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import pandas as pd
 import pytest
 
 from eant2.evaluate import replay
-from pipelines.study.pole_runs import RUNS_FILE, read_runs
+from pipelines.study.pole_runs import LEVERS, METHODS, RUNS_FILE, read_runs
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / RUNS_FILE
@@ -36,12 +37,15 @@ def _solved() -> list[tuple[str, str, int, int | None]]:
 
 
 def test_every_solved_run_has_its_network_kept() -> None:
+    solved = _solved()
     missing = [
         f"{m}-{v}-seed{s}.json"
-        for m, v, s, _ in _solved()
-        if not (GENOMES / f"{m}-{v}-seed{s}.json").is_file()
+        for m, v, s, _ in solved
+        if m in METHODS and not (GENOMES / f"{m}-{v}-seed{s}.json").is_file()
     ]
     assert not missing, f"{len(missing)} solved runs without a genome, e.g. {missing[:3]}"
+    assert not [p.name for p in GENOMES.glob("lever_*.json")]
+    assert {m for m, *_ in solved} <= {*METHODS, *LEVERS}
 
 
 @pytest.mark.slow

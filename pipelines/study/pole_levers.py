@@ -7,7 +7,9 @@ within the budget, expected evaluations per solution (every run up to its soluti
 budget, over the solved runs; the pole page's measure), median, and against the full rule the
 difference of means of the evaluations charged (a run unsolved within the budget at the budget),
 its percentile bootstrap interval and a two-sided Mann-Whitney U (``compare.compare_samples``, as
-the generation-15 ablation's page). A positive difference: the lever saves evaluations.
+the generation-15 ablation's page). A positive difference: the row costs more than the full
+rule (for a lever taken out: what the lever saves). ``CHANGED``: page methods that are the full
+rule with one lever changed, read on the lever runs' seeds.
 """
 
 from __future__ import annotations
@@ -148,7 +150,7 @@ def markdown(table: pd.DataFrame) -> list[str]:
             "solved": [f"{s}/{n}" for s, n in zip(table["solved"], table["n"], strict=True)],
             "expected": [_number(v) for v in table["expected"]],
             "median": [_number(v) for v in table["median"]],
-            "saved by the lever [bootstrap 95 %]": [
+            "row less the full rule [bootstrap 95 %]": [
                 "-" if math.isnan(d) else f"{d:,.0f} [{_number(lo)}, {_number(hi)}]"
                 for d, lo, hi in zip(
                     table["difference"],
@@ -170,7 +172,7 @@ def markdown(table: pd.DataFrame) -> list[str]:
         f"The costliest change is {names[found['most']]}: "
         f"{most['difference']:,.0f} more evaluations per run on average (p = {most['p']:.3g}). "
         + (
-            "Changing " + ", ".join(names[m] for m in harmful) + " saves evaluations (p < 0.05). "
+            "Fewer evaluations at p < 0.05: " + "; ".join(names[m] for m in harmful) + ". "
             if harmful
             else "No change saves evaluations at p < 0.05. "
         )
@@ -184,9 +186,10 @@ def markdown(table: pd.DataFrame) -> list[str]:
         "",
         "The adaptive rule (`algorithm=eant2_adaptive`) with one lever taken out or changed "
         "(`pipelines/study/pole_runs.py`, `LEVERS`: the overrides), on seeds its setting was "
-        "not chosen on, beside the full rule and the paper's rule on the same seeds. *saved by "
-        "the lever*: the mean evaluations to solve (a run unsolved within the budget counted at "
-        "the budget) of the row, less the full rule's; U and p: two-sided Mann-Whitney against "
+        "not chosen on, beside the full rule and the paper's rule on the same seeds. *row less "
+        "the full rule*: the mean evaluations to solve (a run unsolved within the budget counted "
+        "at the budget) of the row, less the full rule's: positive where the row costs more, so "
+        "for a lever taken out, what the lever saves; U and p: two-sided Mann-Whitney against "
         "the full rule. Run: `python -m pipelines.study pole run --only "
         "lever_no_racing:double_pole_no_velocities,...` (`make pole` runs every cell).",
         "",
