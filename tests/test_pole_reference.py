@@ -52,9 +52,9 @@ def test_every_solved_run_has_its_network_kept() -> None:
 def test_the_first_network_of_each_cell_replays_as_a_solution() -> None:
     firsts: dict[tuple[str, str], tuple[int, int | None]] = {}
     for method, variant, seed, generalisation in _solved():
-        if (
-            method != "neat"
-        ):  # NEAT genomes are neat-python's format: eant2.evaluate --task replays CGE genomes
+        # NEAT genomes are neat-python's format (eant2.evaluate --task replays CGE genomes);
+        # lever runs keep no genome
+        if method != "neat" and method in METHODS:
             firsts.setdefault((method, variant), (seed, generalisation))
     assert len(firsts) >= 5
     for (method, variant), (seed, generalisation) in firsts.items():

@@ -109,7 +109,9 @@ def test_every_study_is_in_the_catalog_with_its_runs_file_and_pages() -> None:
 def test_the_sweeps_of_run_are_the_presets_resumable_and_timed(capsys) -> None:  # type: ignore[no-untyped-def]
     assert study(["ablation15", "run", "--dry-run"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert len(lines) == 2  # the settling seeds first, then the screening sweep
+    # the settling seeds first, then the adaptive rule's seeds, then the screening sweep
+    assert len(lines) == 3
+    assert "run=ablation_adaptive_rule seed=range(10,15)" in lines[1]
     for line in lines:
         assert "pipelines.run -m experiment=ablation15" in line and "resume=true" in line
         assert line.endswith("time_log=reports/reference/ablation15-time.json")
@@ -117,7 +119,7 @@ def test_the_sweeps_of_run_are_the_presets_resumable_and_timed(capsys) -> None: 
         assert f"hydra.sweep.dir={Path.cwd() / 'multirun' / 'ablation15'}" in line
         assert f"tracking.uri=sqlite:///{Path.cwd() / 'mlflow.db'}" in line
         assert "hydra/launcher=study_joblib" in line and "skip_recorded=/" in line
-    assert "seed=8,9" in lines[0] and "seed=" not in lines[1]
+    assert "seed=8,9" in lines[0] and "seed=" not in lines[2]
     # another launcher, the same jobs; extra overrides after -- go to every sweep
     argv = ["cma_levers", "run", "--dry-run", "--launcher", "study_slurm", "--", "seed=0"]
     assert study(argv) == 0
