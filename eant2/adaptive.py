@@ -285,7 +285,7 @@ class AdaptiveEANT2(EANT2):
             **population_metrics(new_state),
             **cma_metrics(everything),
             "exploited": float(len(exploit)),
-            "raced": float(len(children) if racing else 0),
+            "raced": float(len({j.structure for j in first if j.raced})),
             "race_winners": float(winners),
             "race_iterations": float(length if racing else 0),
             **({"restarted": float(len(restart))} if p.restarts else {}),
